@@ -1,0 +1,51 @@
+cmake_minimum_required(VERSION 3.18)
+project(loflat_colmap VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(LOFLAT_BUILD_TESTS "Build the GoogleTest suite" ON)
+
+find_package(Torch REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(nlohmann_json REQUIRED)
+find_package(Threads REQUIRED)
+
+# LibTorch's fp32 GEMM is ~5x slower on ATLAS than on OpenBLAS, and ATLAS libraries pulled in by
+# other dependencies (Ceres) shadow OpenBLAS symbols. Every binary that runs LibTorch links
+# OpenBLAS first (see loflat_link_openblas_first).
+find_library(LOFLAT_OPENBLAS NAMES libopenblas.so.0 openblas
+             PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread /usr/lib/x86_64-linux-gnu)
+if(NOT LOFLAT_OPENBLAS)
+  message(FATAL_ERROR "OpenBLAS not found: run scripts/install_deps.sh")
+endif()
+function(loflat_link_openblas_first target)
+  target_link_libraries(${target} PRIVATE "-Wl,--no-as-needed" ${LOFLAT_OPENBLAS} "-Wl,--as-needed")
+endfunction()
+
+# The python interpreter that has Debian's python3-torch (the checkpoint converter needs it).
+find_program(LOFLAT_TORCH_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+# Data shared beside the checkout (../shared); tests skip what needs it when it is absent.
+set(LOFLAT_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Shared docs and data")
+
+if(LOFLAT_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+add_subdirectory(common)
+add_subdirectory(matcher)
+add_subdirectory(plugin)
+add_subdirectory(reconstruction)
+if(LOFLAT_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

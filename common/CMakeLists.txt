@@ -1,0 +1,9 @@
+# common/: small utilities shared by the tools of every module (no LibTorch).
+add_library(loflat_common command_line.cc)
+target_include_directories(loflat_common PUBLIC ${PROJECT_SOURCE_DIR})
+
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_common_tests command_line_test.cc)
+  target_link_libraries(loflat_common_tests PRIVATE loflat_common GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(loflat_common_tests)
+endif()

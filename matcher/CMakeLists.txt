@@ -1,0 +1,77 @@
+# matcher/: the LoFLAT network, its weights, preprocessing and inference.
+add_library(loflat_matcher
+  attention.cc
+  coarse_matching.cc
+  encoder_layer.cc
+  feature_transformer.cc
+  fine_matching.cc
+  fine_preprocess.cc
+  flops.cc
+  image_preprocess.cc
+  loflat_model.cc
+  match_visualization.cc
+  model_config.cc
+  model_loading.cc
+  pair_matcher.cc
+  position_encoding.cc
+  resnet_fpn.cc
+  safetensors.cc
+  threads.cc
+  weights_io.cc
+)
+target_include_directories(loflat_matcher PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_matcher PUBLIC ${TORCH_LIBRARIES} ${OpenCV_LIBS}
+                      nlohmann_json::nlohmann_json Threads::Threads)
+# Only model_loading.cc needs it; a target-wide definition would invalidate the shared PCH.
+set_source_files_properties(model_loading.cc PROPERTIES
+                            COMPILE_DEFINITIONS LOFLAT_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
+target_precompile_headers(loflat_matcher PRIVATE <torch/torch.h>)
+
+# Synthetic pairs: OpenCV only, no LibTorch.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/homography_pair.cc)
+add_library(loflat_synthetic procedural_texture.cc homography_pair.cc)
+target_include_directories(loflat_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_synthetic PUBLIC ${OpenCV_LIBS})
+endif()
+
+function(loflat_tool name)
+  add_executable(${name} tools/${name}.cc)
+  target_link_libraries(${name} PRIVATE ${ARGN} loflat_common)
+  install(TARGETS ${name} RUNTIME DESTINATION bin)
+endfunction()
+
+loflat_tool(loflat_match loflat_matcher)
+loflat_tool(loflat_bench loflat_matcher)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/loflat_synth_pair.cc)
+loflat_tool(loflat_synth_pair loflat_synthetic)
+endif()
+foreach(tool loflat_match loflat_bench)
+  loflat_link_openblas_first(${tool})
+  target_precompile_headers(${tool} REUSE_FROM loflat_matcher)
+endforeach()
+
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_matcher_tests
+    attention_test.cc
+    coarse_matching_test.cc
+    fine_matching_test.cc
+    image_preprocess_test.cc
+    loflat_model_test.cc
+    model_config_test.cc
+    position_encoding_test.cc
+    weights_io_test.cc
+  )
+  target_link_libraries(loflat_matcher_tests PRIVATE loflat_matcher loflat_synthetic
+                        GTest::gtest GTest::gtest_main)
+  target_compile_definitions(loflat_matcher_tests PRIVATE
+                             LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
+  loflat_link_openblas_first(loflat_matcher_tests)
+  target_precompile_headers(loflat_matcher_tests PRIVATE <torch/torch.h> <gtest/gtest.h>)
+  gtest_discover_tests(loflat_matcher_tests DISCOVERY_TIMEOUT 120
+                       PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+
+  add_executable(loflat_synthetic_tests homography_pair_test.cc)
+  target_link_libraries(loflat_synthetic_tests PRIVATE loflat_synthetic GTest::gtest
+                        GTest::gtest_main)
+  gtest_discover_tests(loflat_synthetic_tests)
+endif()

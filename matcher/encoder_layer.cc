@@ -1,0 +1,55 @@
+#include "matcher/encoder_layer.h"
+
+namespace loflat {
+namespace {
+
+namespace nn = torch::nn;
+
+nn::Linear LinearNoBias(int in, int out) { return nn::Linear(nn::LinearOptions(in, out).bias(false)); }
+
+std::shared_ptr<AttentionBase> MakeAttention(const TransformerConfig& c) {
+  if (c.attention == AttentionType::kFocused) {
+    return std::make_shared<FocusedLinearAttentionImpl>(c.d_model, c.nhead, c.focusing_factor,
+                                                        c.dwconv_kernel);
+  }
+  return std::make_shared<LinearAttentionImpl>(c.nhead);
+}
+
+}  // namespace
+
+EncoderLayerImpl::EncoderLayerImpl(const TransformerConfig& c) {
+  const int d = c.d_model;
+  q_proj_ = register_module("q_proj", LinearNoBias(d, d));
+  k_proj_ = register_module("k_proj", LinearNoBias(d, d));
+  v_proj_ = register_module("v_proj", LinearNoBias(d, d));
+  attention_ = register_module("attention", MakeAttention(c));
+  merge_ = register_module("merge", LinearNoBias(d, d));
+  mlp_ = register_module("mlp", nn::Sequential(LinearNoBias(2 * d, 2 * d), nn::ReLU(),
+                                               LinearNoBias(2 * d, d)));
+  norm1_ = register_module("norm1", nn::LayerNorm(nn::LayerNormOptions({d})));
+  norm2_ = register_module("norm2", nn::LayerNorm(nn::LayerNormOptions({d})));
+  ResetLoftrParameters();
+}
+
+void EncoderLayerImpl::ResetLoftrParameters() {
+  torch::NoGradGuard no_grad;
+  for (nn::Linear* linear : {&q_proj_, &k_proj_, &v_proj_, &merge_}) {
+    nn::init::xavier_uniform_((*linear)->weight);
+  }
+  for (auto& module : mlp_->children()) {
+    if (auto* linear = module->as<nn::Linear>()) nn::init::xavier_uniform_(linear->weight);
+  }
+}
+
+torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Tensor& source,
+                                        const torch::Tensor& x_mask,
+                                        const torch::Tensor& source_mask, GridSize x_grid,
+                                        GridSize source_grid) {
+  torch::Tensor message = attention_->Attend(q_proj_(x), k_proj_(source), v_proj_(source), x_mask,
+                                             source_mask, x_grid, source_grid);
+  message = norm1_(merge_(message));
+  message = norm2_(mlp_->forward(torch::cat({x, message}, /*dim=*/2)));
+  return x + message;
+}
+
+}  // namespace loflat

@@ -1,0 +1,25 @@
+// Analytic multiply-accumulate counts per stage for a pair of model inputs (convolutions,
+// linear layers and attention products; normalisation and element-wise work not counted).
+#pragma once
+
+#include "matcher/model_config.h"
+
+namespace loflat {
+
+struct StageMacs {
+  double backbone = 0;            // both images
+  double coarse_transformer = 0;  // all layers, both images
+  double coarse_matching = 0;     // similarity matrix
+  double fine_per_match = 0;      // fine preprocessing + fine transformer + heatmap, per match
+
+  double Total(double matches) const {
+    return backbone + coarse_transformer + coarse_matching + fine_per_match * matches;
+  }
+};
+
+// Sizes of the model inputs (multiples of 8) of images 0 and 1, as (height, width).
+double BackboneMacs(const BackboneConfig& config, int height, int width);
+StageMacs AnalyticMacs(const ModelConfig& config, int height0, int width0, int height1,
+                       int width1);
+
+}  // namespace loflat

@@ -1,0 +1,47 @@
+// From any image (file or cv::Mat, grey or colour, any size) to the model's input, and back
+// from model-input pixels to the original image's pixels.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <torch/torch.h>
+
+namespace loflat {
+
+// Smallest model-input side accepted: 4 coarse cells, so a border of 2 cells can be removed
+// and something remains.
+constexpr int kMinModelSide = 32;
+
+// Pixel-centre convention: integer coordinates are pixel centres (as cv::resize with
+// INTER_LINEAR assumes), so original = (model + 0.5) * scale - 0.5 per axis.
+struct ImageTransform {
+  cv::Size original;
+  cv::Size model;
+
+  double scale_x() const { return static_cast<double>(original.width) / model.width; }
+  double scale_y() const { return static_cast<double>(original.height) / model.height; }
+  cv::Point2d ToOriginal(const cv::Point2d& model_px) const;
+  cv::Point2d ToModel(const cv::Point2d& original_px) const;
+  torch::Tensor ToOriginal(const torch::Tensor& model_px) const;  // [M, 2] float
+};
+
+// The model-input size for an image: longer side scaled to `resize_longer_side` (<= 0 keeps
+// the size), then each side floored to a multiple of 8. Throws std::invalid_argument if the
+// result is smaller than kMinModelSide.
+cv::Size ModelInputSize(const cv::Size& original, int resize_longer_side);
+
+struct PreparedImage {
+  torch::Tensor image;  // [1, 1, h, w] float32 in [0, 1]
+  ImageTransform transform;
+};
+
+// Grey conversion (colour, alpha, 16-bit and float inputs), resize (bilinear) and scaling to
+// [0, 1]. `name` identifies the image in error messages.
+PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side,
+                           const std::string& name = "image");
+
+// Reads an image file as 8-bit grey. Throws std::runtime_error naming the file if it is
+// missing, empty or cannot be decoded.
+cv::Mat ReadGreyImage(const std::string& path);
+
+}  // namespace loflat

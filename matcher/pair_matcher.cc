@@ -1,0 +1,67 @@
+#include "matcher/pair_matcher.h"
+
+#include <algorithm>
+
+namespace loflat {
+
+namespace F = torch::nn::functional;
+
+std::pair<BackboneFeatures, torch::Tensor> PadFeatures(const BackboneFeatures& features,
+                                                       GridSize grid) {
+  const int64_t hc = features.coarse.size(2), wc = features.coarse.size(3);
+  const int64_t ratio = ModelConfig::kCoarseStride / ModelConfig::kFineStride;
+  torch::Tensor mask = torch::zeros({1, grid.height, grid.width}, torch::kBool);
+  mask.slice(1, 0, hc).slice(2, 0, wc).fill_(true);
+  if (hc == grid.height && wc == grid.width) return {features, mask};
+  const int64_t pad_h = grid.height - hc, pad_w = grid.width - wc;
+  BackboneFeatures padded{
+      F::pad(features.coarse, F::PadFuncOptions({0, pad_w, 0, pad_h})),
+      F::pad(features.fine, F::PadFuncOptions({0, pad_w * ratio, 0, pad_h * ratio}))};
+  return {padded, mask};
+}
+
+PairMatcher::PairMatcher(LoflatModel model, PairMatcherOptions options)
+    : model_(std::move(model)), options_(options) {
+  if (options_.threshold >= 0.0) {
+    if (options_.threshold > 1.0) throw std::invalid_argument("threshold must lie in [0, 1]");
+    model_->mutable_config().matching.threshold = options_.threshold;
+  }
+  model_->eval();
+}
+
+ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name) {
+  torch::NoGradGuard no_grad;
+  const PreparedImage prepared = PrepareImage(image, options_.resize_longer_side, name);
+  return {model_->ExtractFeatures(prepared.image), prepared.transform};
+}
+
+std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFeatures& b) {
+  torch::NoGradGuard no_grad;
+  // One common grid, so that focused attention's DWConv adds at identical grid positions.
+  const GridSize grid{std::max(a.maps.coarse.size(2), b.maps.coarse.size(2)),
+                      std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
+  const auto [feats0, mask0] = PadFeatures(a.maps, grid);
+  const auto [feats1, mask1] = PadFeatures(b.maps, grid);
+  const MatchOutput out = model_->MatchFeatures(feats0, feats1, mask0, mask1);
+
+  const torch::Tensor p0 = a.transform.ToOriginal(out.mkpts0_f.to(torch::kFloat64)).contiguous();
+  const torch::Tensor p1 = b.transform.ToOriginal(out.mkpts1_f.to(torch::kFloat64)).contiguous();
+  const torch::Tensor conf = out.coarse.mconf.to(torch::kFloat64).contiguous();
+  const auto pa = p0.accessor<double, 2>();
+  const auto pb = p1.accessor<double, 2>();
+  const auto c = conf.accessor<double, 1>();
+  std::vector<PointMatch> matches;
+  matches.reserve(static_cast<size_t>(p0.size(0)));
+  for (int64_t m = 0; m < p0.size(0); ++m) {
+    matches.push_back({static_cast<float>(pa[m][0]), static_cast<float>(pa[m][1]),
+                       static_cast<float>(pb[m][0]), static_cast<float>(pb[m][1]),
+                       static_cast<float>(c[m])});
+  }
+  return matches;
+}
+
+std::vector<PointMatch> PairMatcher::Match(const cv::Mat& a, const cv::Mat& b) {
+  return Match(Extract(a, "image 0"), Extract(b, "image 1"));
+}
+
+}  // namespace loflat

@@ -1,0 +1,51 @@
+// Inference on image pairs: preprocessing, backbone features once per image, padding of a pair
+// to one coarse grid with masks, matching, and matches in original-image pixels.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "matcher/image_preprocess.h"
+#include "matcher/loflat_model.h"
+
+namespace loflat {
+
+struct PointMatch {
+  float x0, y0;  // image 0, original pixels (pixel centres at integers)
+  float x1, y1;  // image 1
+  float confidence;
+};
+
+// Backbone output of one image, reusable across all the pairs it takes part in.
+struct ImageFeatures {
+  BackboneFeatures maps;  // batch of 1
+  ImageTransform transform;
+};
+
+struct PairMatcherOptions {
+  int resize_longer_side = 640;  // <= 0 keeps the image size
+  double threshold = -1.0;       // coarse confidence threshold; < 0 keeps the model's
+};
+
+// Zero-pads features to `grid` (coarse cells; the fine map to 4x that) and returns the mask of
+// valid coarse cells, [1, Hc, Wc] bool.
+std::pair<BackboneFeatures, torch::Tensor> PadFeatures(const BackboneFeatures& features,
+                                                       GridSize grid);
+
+class PairMatcher {
+ public:
+  PairMatcher(LoflatModel model, PairMatcherOptions options);
+
+  ImageFeatures Extract(const cv::Mat& image, const std::string& name = "image");
+  std::vector<PointMatch> Match(const ImageFeatures& a, const ImageFeatures& b);
+  std::vector<PointMatch> Match(const cv::Mat& a, const cv::Mat& b);
+
+  LoflatModel& model() { return model_; }
+  const PairMatcherOptions& options() const { return options_; }
+
+ private:
+  LoflatModel model_;
+  PairMatcherOptions options_;
+};
+
+}  // namespace loflat

@@ -1,0 +1,45 @@
+// ResNet-FPN backbone with outputs at 1/8 (coarse) and 1/2 (fine) resolution, module names as in
+// LoFTR's ResNetFPN_8_2 so that its checkpoint loads by name.
+#pragma once
+
+#include <torch/torch.h>
+
+#include "matcher/model_config.h"
+
+namespace loflat {
+
+class BasicBlockImpl : public torch::nn::Module {
+ public:
+  BasicBlockImpl(int in_dim, int out_dim, int stride);
+  torch::Tensor forward(const torch::Tensor& x);
+
+ private:
+  torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr};
+  torch::nn::BatchNorm2d bn1_{nullptr}, bn2_{nullptr};
+  torch::nn::Sequential downsample_{nullptr};  // conv1x1 + BN; only when the shape changes
+};
+TORCH_MODULE(BasicBlock);
+
+struct BackboneFeatures {
+  torch::Tensor coarse;  // [B, block_dims[2], H/8, W/8]
+  torch::Tensor fine;    // [B, block_dims[0], H/2, W/2]
+};
+
+class ResNetFpnImpl : public torch::nn::Module {
+ public:
+  explicit ResNetFpnImpl(const BackboneConfig& config);
+  // image: [B, 1, H, W] float in [0, 1], H and W multiples of 8.
+  BackboneFeatures forward(const torch::Tensor& image);
+
+ private:
+  torch::nn::Sequential MakeStage(int in_dim, int out_dim, int blocks, int stride);
+
+  torch::nn::Conv2d conv1_{nullptr};
+  torch::nn::BatchNorm2d bn1_{nullptr};
+  torch::nn::Sequential layer1_{nullptr}, layer2_{nullptr}, layer3_{nullptr};
+  torch::nn::Conv2d layer3_outconv_{nullptr}, layer2_outconv_{nullptr}, layer1_outconv_{nullptr};
+  torch::nn::Sequential layer2_outconv2_{nullptr}, layer1_outconv2_{nullptr};
+};
+TORCH_MODULE(ResNetFpn);
+
+}  // namespace loflat

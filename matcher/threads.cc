@@ -1,0 +1,26 @@
+#include "matcher/threads.h"
+
+#include <sched.h>
+
+#include <thread>
+#include <torch/torch.h>
+
+namespace loflat {
+
+int AvailableCores() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  if (sched_getaffinity(0, sizeof(set), &set) == 0) {
+    const int count = CPU_COUNT(&set);
+    if (count > 0) return count;
+  }
+  return std::max(1u, std::thread::hardware_concurrency());
+}
+
+int ConfigureTorchThreads(int requested) {
+  const int threads = requested > 0 ? requested : AvailableCores();
+  torch::set_num_threads(threads);
+  return torch::get_num_threads();
+}
+
+}  // namespace loflat

@@ -1,0 +1,103 @@
+// loflat_match IMG_A IMG_B: LoFLAT matches between two images, as text and as a picture.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "common/command_line.h"
+#include "matcher/match_visualization.h"
+#include "matcher/model_loading.h"
+#include "matcher/pair_matcher.h"
+#include "matcher/threads.h"
+
+namespace loflat {
+namespace {
+
+void WriteMatches(std::ostream& out, const std::vector<PointMatch>& matches) {
+  out << std::fixed << std::setprecision(3);
+  for (const auto& m : matches) {
+    out << m.x0 << ' ' << m.y0 << ' ' << m.x1 << ' ' << m.y1 << ' ' << std::setprecision(5)
+        << m.confidence << std::setprecision(3) << '\n';
+  }
+}
+
+cv::Mat ReadColourForPicture(const std::string& path) {
+  cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+  if (image.empty()) throw std::runtime_error("image '" + path + "' cannot be decoded");
+  return image;
+}
+
+int Run(const CommandLine& cl) {
+  if (cl.positional().size() != 2) throw UsageError("expected two images, IMG_A and IMG_B");
+  const std::string path_a = cl.positional()[0], path_b = cl.positional()[1];
+  const int threads = ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
+  PairMatcherOptions options;
+  options.resize_longer_side = cl.GetInt("resize", 640, 0, 8192);
+  options.threshold = cl.GetDouble("threshold", -1.0, 0.0, 1.0);
+
+  // Read both images before loading the model, so that a bad path fails fast.
+  const cv::Mat image_a = ReadGreyImage(path_a), image_b = ReadGreyImage(path_b);
+  LoadedModel loaded = LoadModel(cl.Get("weights"), cl.Get("config"));
+  if (loaded.weights_path.empty()) {
+    std::cerr << "loflat_match: warning: no trained weights given or shipped (models/DEFAULT); "
+                 "using randomly initialised '"
+              << loaded.model->config().name << "' weights: the matches are not meaningful\n";
+  }
+  PairMatcher matcher(loaded.model, options);
+
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<PointMatch> matches =
+      matcher.Match(matcher.Extract(image_a, path_a), matcher.Extract(image_b, path_b));
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  if (cl.Has("out")) {
+    std::ofstream out(cl.Get("out"));
+    if (!out) throw std::runtime_error("cannot write matches to '" + cl.Get("out") + "'");
+    WriteMatches(out, matches);
+    if (!out.flush()) throw std::runtime_error("failed writing '" + cl.Get("out") + "'");
+  } else {
+    WriteMatches(std::cout, matches);
+  }
+  if (cl.Has("viz")) {
+    std::ostringstream caption;
+    caption << matches.size() << " matches  |  " << loaded.model->config().name << "  |  "
+            << (loaded.weights_path.empty() ? "random weights" : loaded.weights_path);
+    const cv::Mat picture = DrawMatches(ReadColourForPicture(path_a), ReadColourForPicture(path_b),
+                                        matches, caption.str());
+    if (!cv::imwrite(cl.Get("viz"), picture)) {
+      throw std::runtime_error("cannot write picture '" + cl.Get("viz") + "'");
+    }
+  }
+  std::cerr << "loflat_match: " << matches.size() << " matches in " << std::fixed
+            << std::setprecision(2) << seconds << " s (" << loaded.model->config().name << ", "
+            << threads << " threads)\n";
+  return 0;
+}
+
+}  // namespace
+}  // namespace loflat
+
+int main(int argc, char** argv) {
+  using loflat::OptionSpec;
+  loflat::CommandLine cl(
+      "loflat_match", "IMG_A IMG_B [options]",
+      {OptionSpec{"weights", "PATH", "weights file (default: the shipped models/DEFAULT)"},
+       OptionSpec{"config", "NAME", "model preset: loflat, loflat-s, loftr (default: from weights)"},
+       OptionSpec{"resize", "N", "resize so the longer side is N px, 0 keeps (default 640)"},
+       OptionSpec{"threshold", "T", "coarse confidence threshold in [0, 1] (default: model's)"},
+       OptionSpec{"out", "FILE", "write 'x_a y_a x_b y_b confidence' lines here (default stdout)"},
+       OptionSpec{"viz", "FILE.png", "write a side-by-side picture of the matches"},
+       OptionSpec{"threads", "N", "intra-op threads (default: all cores)"}});
+  return loflat::RunTool("loflat_match", cl, [&] {
+    cl.Parse(argc, argv);
+    if (cl.help_requested()) {
+      std::cout << cl.Usage();
+      return 0;
+    }
+    return loflat::Run(cl);
+  });
+}

@@ -1,0 +1,1 @@
+# plugin/: filled by the COLMAP database issue.

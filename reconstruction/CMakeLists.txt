@@ -1,0 +1,1 @@
+# reconstruction/: filled by the reconstruction issue.

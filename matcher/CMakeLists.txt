@@ -28,11 +28,9 @@ set_source_files_properties(model_loading.cc PROPERTIES
 target_precompile_headers(loflat_matcher PRIVATE <torch/torch.h>)
 
 # Synthetic pairs: OpenCV only, no LibTorch.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/homography_pair.cc)
 add_library(loflat_synthetic procedural_texture.cc homography_pair.cc)
 target_include_directories(loflat_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_synthetic PUBLIC ${OpenCV_LIBS})
-endif()
 
 function(loflat_tool name)
   add_executable(${name} tools/${name}.cc)
@@ -42,9 +40,7 @@ endfunction()
 
 loflat_tool(loflat_match loflat_matcher)
 loflat_tool(loflat_bench loflat_matcher)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/loflat_synth_pair.cc)
 loflat_tool(loflat_synth_pair loflat_synthetic)
-endif()
 foreach(tool loflat_match loflat_bench)
   loflat_link_openblas_first(${tool})
   target_precompile_headers(${tool} REUSE_FROM loflat_matcher)

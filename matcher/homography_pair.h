@@ -39,7 +39,8 @@ struct HomographySampling {
   // zooms valid: a 2x zoom-in shows only a quarter of image0, but fills all of image1.
   double min_overlap = 0.35;
   // Minimum share of image1 that shows source content rather than the black border, assuming
-  // image0 is the centred crop of the source (as MakeHomographyPair does).
+  // image0 is the centred crop of the source (as MakeHomographyPair does). With a source no
+  // larger than the output, this rejects zoom-outs below about sqrt(min_valid_fraction).
   double min_valid_fraction = 0.4;
 };
 

@@ -39,7 +39,8 @@ bool Inside(cv::Point2d p, cv::Size size, double margin) {
          p.y <= size.height - 1 - margin;
 }
 
-// Co-visible fractions on a fine lattice, computed here without the library's helpers.
+// Share of a fine lattice over image0 that H maps inside image1 (with H^-1: the share of image1
+// coming from image0), computed here without the library's helpers.
 double Image0InsideImage1(const cv::Matx33d& H, cv::Size size) {
   constexpr int kN = 100;
   int inside = 0;

@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <iostream>
 #include <sstream>
@@ -86,6 +87,23 @@ double CommandLine::GetDouble(const std::string& name, double fallback, double m
     throw UsageError(msg.str());
   }
   return value;
+}
+
+std::pair<int, int> CommandLine::GetSize(const std::string& name, std::pair<int, int> fallback,
+                                         int min, int max, int multiple) const {
+  const auto it = values_.find(name);
+  if (it == values_.end()) return fallback;
+  int w = 0, h = 0;
+  char x = 0, rest = 0;
+  if (std::sscanf(it->second.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' ||
+      w < min || h < min || w > max || h > max || w % multiple != 0 || h % multiple != 0) {
+    std::ostringstream msg;
+    msg << "--" << name << " must be WxH with sides in [" << min << ", " << max << "]";
+    if (multiple > 1) msg << ", multiples of " << multiple;
+    msg << ", got '" << it->second << "'";
+    throw UsageError(msg.str());
+  }
+  return {w, h};
 }
 
 std::string CommandLine::Usage() const {

@@ -6,6 +6,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace loflat {
@@ -35,6 +36,9 @@ class CommandLine {
   std::string Get(const std::string& name, const std::string& fallback = "") const;
   int GetInt(const std::string& name, int fallback, int min, int max) const;
   double GetDouble(const std::string& name, double fallback, double min, double max) const;
+  // "WxH" with both sides in [min, max] and multiples of `multiple`; returns {W, H}.
+  std::pair<int, int> GetSize(const std::string& name, std::pair<int, int> fallback, int min,
+                              int max, int multiple = 1) const;
   std::string Usage() const;
 
  private:

@@ -2,12 +2,14 @@
 add_library(loflat_matcher
   attention.cc
   coarse_matching.cc
+  coarse_matching_streamed.cc
   encoder_layer.cc
   feature_transformer.cc
   fine_matching.cc
   fine_preprocess.cc
   flops.cc
   image_preprocess.cc
+  inference_optimization.cc
   loflat_model.cc
   match_visualization.cc
   model_config.cc
@@ -50,8 +52,10 @@ if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_matcher_tests
     attention_test.cc
     coarse_matching_test.cc
+    coarse_matching_streamed_test.cc
     fine_matching_test.cc
     image_preprocess_test.cc
+    inference_optimization_test.cc
     loflat_model_test.cc
     model_config_test.cc
     position_encoding_test.cc
@@ -71,3 +75,5 @@ if(LOFLAT_BUILD_TESTS)
                         GTest::gtest_main)
   gtest_discover_tests(loflat_synthetic_tests)
 endif()
+
+add_subdirectory(training)

@@ -35,16 +35,6 @@ double TimeMs(const std::function<void()>& work) {
       .count();
 }
 
-std::pair<int, int> ParseSize(const std::string& text) {
-  int w = 0, h = 0;
-  char x = 0, rest = 0;
-  if (std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || (x != 'x' && x != 'X') ||
-      w < 32 || h < 32 || w > 8192 || h > 8192 || w % 8 || h % 8) {
-    throw UsageError("--size must be WxH with multiples of 8 in [32, 8192], got '" + text + "'");
-  }
-  return {w, h};
-}
-
 // Random coarse pairs for the fine stage, so that its cost is measured at a fixed match count
 // whatever the (random) weights would match.
 CoarseMatches RandomMatches(int64_t count, int64_t tokens0, int64_t tokens1) {
@@ -131,7 +121,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (!cl.positional().empty()) throw loflat::UsageError("unexpected argument " + cl.positional()[0]);
-    const auto [width, height] = loflat::ParseSize(cl.Get("size", "640x480"));
+    const auto [width, height] = cl.GetSize("size", {640, 480}, 32, 8192, 8);
     const int repeats = cl.GetInt("repeats", 5, 1, 1000);
     const int fine_matches = cl.GetInt("fine_matches", 1000, 1, 1000000);
     loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));

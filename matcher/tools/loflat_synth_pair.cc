@@ -19,107 +19,19 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/command_line.h"
 #include "matcher/homography_pair.h"
 #include "matcher/procedural_texture.h"
 
 namespace loflat {
 namespace {
 
-constexpr const char* kUsage =
-    "usage: loflat_synth_pair OUTDIR [--size WxH] [--seed N] [--source IMAGE]\n"
-    "\n"
-    "Writes OUTDIR/image0.png, OUTDIR/image1.png (8-bit grey) and OUTDIR/H_0to1.txt (3 rows\n"
-    "of 3 numbers, x1 ~ H x0 in pixel-centre coordinates). OUTDIR is created if missing.\n"
-    "\n"
-    "  --size WxH      output size of both images (default 640x480)\n"
-    "  --seed N        seed for the texture and the homography, 0..4294967295 (default 0)\n"
-    "  --source IMAGE  warp this image instead of a procedural texture; image0 is its centred\n"
-    "                  crop (it is enlarged first if smaller than the output)\n"
-    "  --help          print this help\n";
-
-constexpr int kMaxSide = 16384;
-
-// Bad command line: reported with the usage text and exit code 2.
-class UsageError : public std::invalid_argument {
- public:
-  using std::invalid_argument::invalid_argument;
-};
-
 struct Options {
   std::filesystem::path out_dir;
   cv::Size size{640, 480};
   uint32_t seed = 0;
   std::string source;
-  bool help = false;
 };
-
-// Parses a decimal integer made of digits only (no sign, no spaces), at most `max`.
-bool ParseUnsigned(const std::string& text, uint64_t max, uint64_t* value) {
-  if (text.empty() || text.size() > 10) return false;
-  uint64_t v = 0;
-  for (const char c : text) {
-    if (c < '0' || c > '9') return false;
-    v = v * 10 + static_cast<uint64_t>(c - '0');
-  }
-  if (v > max) return false;
-  *value = v;
-  return true;
-}
-
-cv::Size ParseSize(const std::string& text) {
-  const size_t x = text.find('x');
-  uint64_t w = 0, h = 0;
-  if (x == std::string::npos || !ParseUnsigned(text.substr(0, x), kMaxSide, &w) ||
-      !ParseUnsigned(text.substr(x + 1), kMaxSide, &h) || w == 0 || h == 0) {
-    throw UsageError("--size expects WxH with 1 <= W, H <= " + std::to_string(kMaxSide) +
-                     ", got '" + text + "'");
-  }
-  return cv::Size(static_cast<int>(w), static_cast<int>(h));
-}
-
-uint32_t ParseSeed(const std::string& text) {
-  uint64_t seed = 0;
-  if (!ParseUnsigned(text, 0xFFFFFFFFull, &seed)) {
-    throw UsageError("--seed expects an integer in 0..4294967295, got '" + text + "'");
-  }
-  return static_cast<uint32_t>(seed);
-}
-
-Options ParseArgs(int argc, char** argv) {
-  Options options;
-  bool have_out_dir = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "--help" || arg == "-h") {
-      options.help = true;
-      return options;
-    }
-    const auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw UsageError(arg + " needs a value");
-      return argv[++i];
-    };
-    if (arg == "--size") {
-      options.size = ParseSize(value());
-    } else if (arg == "--seed") {
-      options.seed = ParseSeed(value());
-    } else if (arg == "--source") {
-      options.source = value();
-      if (options.source.empty()) throw UsageError("--source needs a non-empty path");
-    } else if (arg.size() > 1 && arg[0] == '-') {
-      throw UsageError("unknown option '" + arg + "'");
-    } else if (have_out_dir) {
-      throw UsageError("unexpected extra argument '" + arg + "' (OUTDIR is already '" +
-                       options.out_dir.string() + "')");
-    } else if (arg.empty()) {
-      throw UsageError("OUTDIR must not be empty");
-    } else {
-      options.out_dir = arg;
-      have_out_dir = true;
-    }
-  }
-  if (!have_out_dir) throw UsageError("missing OUTDIR");
-  return options;
-}
 
 // Mild enough for a LoFTR-style matcher (not rotation invariant) to solve.
 HomographySampling MildSampling() {
@@ -189,22 +101,28 @@ void Run(const Options& options) {
 }  // namespace loflat
 
 int main(int argc, char** argv) {
-  loflat::Options options;
-  try {
-    options = loflat::ParseArgs(argc, argv);
-  } catch (const loflat::UsageError& e) {
-    std::cerr << "loflat_synth_pair: " << e.what() << "\n\n" << loflat::kUsage;
-    return 2;
-  }
-  if (options.help) {
-    std::cout << loflat::kUsage;
-    return 0;
-  }
-  try {
+  using loflat::OptionSpec;
+  loflat::CommandLine cl(
+      "loflat_synth_pair", "OUTDIR [options]",
+      {OptionSpec{"size", "WxH", "output size of both images (default 640x480)"},
+       OptionSpec{"seed", "N", "seed of the texture and the homography (default 0)"},
+       OptionSpec{"source", "IMAGE", "warp this image instead of a procedural texture"}});
+  return loflat::RunTool("loflat_synth_pair", cl, [&] {
+    cl.Parse(argc, argv);
+    if (cl.help_requested()) {
+      std::cout << cl.Usage()
+                << "\nWrites OUTDIR/image0.png, OUTDIR/image1.png (8-bit grey) and "
+                   "OUTDIR/H_0to1.txt\n(x1 ~ H x0, pixel-centre coordinates).\n";
+      return 0;
+    }
+    if (cl.positional().size() != 1) throw loflat::UsageError("expected one OUTDIR");
+    loflat::Options options;
+    options.out_dir = cl.positional()[0];
+    const auto [w, h] = cl.GetSize("size", {640, 480}, 1, 16384);
+    options.size = cv::Size(w, h);
+    options.seed = static_cast<uint32_t>(cl.GetInt("seed", 0, 0, 2147483647));
+    options.source = cl.Get("source");
     loflat::Run(options);
-  } catch (const std::exception& e) {
-    std::cerr << "loflat_synth_pair: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -1,0 +1,63 @@
+// loflat_train: trains a LoFLAT preset on homographic pairs of photographs, with checkpoints
+// that resume exactly.
+#include <cstdio>
+#include <iostream>
+
+#include "common/command_line.h"
+#include "matcher/model_config.h"
+#include "matcher/threads.h"
+#include "matcher/training/trainer.h"
+
+int main(int argc, char** argv) {
+  using loflat::OptionSpec;
+  loflat::CommandLine cl(
+      "loflat_train", "--data DIR --run_dir DIR [options]",
+      {OptionSpec{"data", "DIR", "photographs for homographic pairs (e.g. ../shared/data/textures)"},
+       OptionSpec{"run_dir", "DIR", "checkpoints, log.csv, best/last weights; resumed if present"},
+       OptionSpec{"config", "NAME", "preset: loflat-s (default), loflat, loftr"},
+       OptionSpec{"init", "WEIGHTS", "start from these weights (tensors new to the preset allowed)"},
+       OptionSpec{"size", "WxH", "training image size, multiples of 8 (default 320x240)"},
+       OptionSpec{"batch", "N", "pairs per step (default 4)"},
+       OptionSpec{"lr", "LR", "peak learning rate (default 4e-4)"},
+       OptionSpec{"warmup", "STEPS", "linear warm-up steps (default 1000)"},
+       OptionSpec{"total_steps", "N", "length of the cosine schedule (default 300000)"},
+       OptionSpec{"max_steps", "N", "stop at this step (default: total_steps)"},
+       OptionSpec{"max_minutes", "M", "stop this run after M minutes of wall time"},
+       OptionSpec{"checkpoint_minutes", "M", "checkpoint interval (default 5)"},
+       OptionSpec{"validate_every", "N", "validation interval in steps (default 500)"},
+       OptionSpec{"validation_pairs", "N", "fixed validation pairs (default 48)"},
+       OptionSpec{"seed", "N", "data and initialisation seed (default 66)"},
+       OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
+       OptionSpec{"bf16", "", "bf16 autocast for the forward pass"}});
+  return loflat::RunTool("loflat_train", cl, [&] {
+    cl.Parse(argc, argv);
+    if (cl.help_requested()) {
+      std::cout << cl.Usage();
+      return 0;
+    }
+    if (!cl.positional().empty()) throw loflat::UsageError("unexpected argument " + cl.positional()[0]);
+    if (!cl.Has("data") || !cl.Has("run_dir")) throw loflat::UsageError("--data and --run_dir are required");
+    loflat::TrainerOptions o;
+    o.data_dir = cl.Get("data");
+    o.run_dir = cl.Get("run_dir");
+    o.config = cl.Get("config", o.config);
+    loflat::ModelConfig::Preset(o.config);  // validates the name
+    o.init_weights = cl.Get("init");
+    const auto [width, height] = cl.GetSize("size", {o.size.width, o.size.height}, 64, 2048, 8);
+    o.size = {width, height};
+    o.batch = cl.GetInt("batch", o.batch, 1, 256);
+    o.lr = cl.GetDouble("lr", o.lr, 1e-7, 1.0);
+    o.warmup_steps = cl.GetInt("warmup", o.warmup_steps, 1, 10000000);
+    o.total_steps = cl.GetInt("total_steps", static_cast<int>(o.total_steps), 1, 100000000);
+    o.max_steps = cl.GetInt("max_steps", -1, 1, 100000000);
+    o.max_minutes = cl.GetDouble("max_minutes", -1, 0.01, 1e6);
+    o.checkpoint_minutes = cl.GetDouble("checkpoint_minutes", o.checkpoint_minutes, 0.01, 1e4);
+    o.validate_every = cl.GetInt("validate_every", o.validate_every, 1, 100000000);
+    o.validation_pairs = cl.GetInt("validation_pairs", o.validation_pairs, 1, 100000);
+    o.seed = static_cast<uint64_t>(cl.GetInt("seed", 66, 0, 2147483647));
+    o.bf16 = cl.Has("bf16");
+    loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
+    loflat::Train(o);
+    return 0;
+  });
+}

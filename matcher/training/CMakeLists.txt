@@ -1,0 +1,21 @@
+# matcher/training/: supervision, losses, data and the training loop.
+add_library(loflat_training homography_dataset.cc losses.cc supervision.cc trainer.cc)
+target_link_libraries(loflat_training PUBLIC loflat_matcher loflat_synthetic)
+target_precompile_headers(loflat_training REUSE_FROM loflat_matcher)
+
+add_executable(loflat_train ${CMAKE_CURRENT_SOURCE_DIR}/../tools/loflat_train.cc)
+target_link_libraries(loflat_train PRIVATE loflat_training loflat_common)
+loflat_link_openblas_first(loflat_train)
+target_precompile_headers(loflat_train REUSE_FROM loflat_matcher)
+install(TARGETS loflat_train RUNTIME DESTINATION bin)
+
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_training_tests losses_test.cc supervision_test.cc trainer_test.cc)
+  target_link_libraries(loflat_training_tests PRIVATE loflat_training GTest::gtest
+                        GTest::gtest_main)
+  loflat_link_openblas_first(loflat_training_tests)
+  target_precompile_headers(loflat_training_tests REUSE_FROM loflat_matcher_tests)
+  target_compile_definitions(loflat_training_tests PRIVATE
+                             LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
+  gtest_discover_tests(loflat_training_tests DISCOVERY_TIMEOUT 120)
+endif()

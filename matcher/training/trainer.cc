@@ -1,0 +1,343 @@
+#include "matcher/training/trainer.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <ATen/autocast_mode.h>
+#include <torch/torch.h>
+
+#include "matcher/loflat_model.h"
+#include "matcher/training/homography_dataset.h"
+#include "matcher/training/losses.h"
+#include "matcher/training/supervision.h"
+#include "matcher/weights_io.h"
+
+namespace loflat {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> g_stop_requested{false};
+void RequestStop(int) { g_stop_requested = true; }
+
+constexpr uint64_t kValidationSeed = 0x5eed0fa1;
+constexpr double kCoarsePercent = 0.3;
+constexpr int64_t kPadMin = 200;
+
+struct Batch {
+  torch::Tensor image0, image1;  // [B, 1, H, W]
+  std::vector<HomographyGeometry> geometry;
+};
+
+torch::Tensor ToTensor(const cv::Mat& grey) {
+  cv::Mat f;
+  grey.convertTo(f, CV_32F, 1.0 / 255.0);
+  return torch::from_blob(f.data, {1, 1, f.rows, f.cols}, torch::kFloat32).clone();
+}
+
+Batch MakeBatch(const HomographyDataset& data, uint64_t seed, uint64_t first, int count) {
+  Batch batch;
+  std::vector<torch::Tensor> i0, i1;
+  for (int b = 0; b < count; ++b) {
+    const HomographySample s = data.Sample(seed, first + b);
+    i0.push_back(ToTensor(s.image0));
+    i1.push_back(ToTensor(s.image1));
+    batch.geometry.emplace_back(s.H_0to1, s.image0.size(), s.image1.size());
+  }
+  batch.image0 = torch::cat(i0);
+  batch.image1 = torch::cat(i1);
+  return batch;
+}
+
+std::vector<const PairGeometry*> GeometryPointers(const Batch& batch) {
+  std::vector<const PairGeometry*> out;
+  for (const auto& g : batch.geometry) out.push_back(&g);
+  return out;
+}
+
+struct StepLosses {
+  torch::Tensor total, coarse, fine;
+  int64_t n_gt = 0, n_pred = 0;
+};
+
+StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
+  const ModelConfig& config = model->config();
+  constexpr int kStride = ModelConfig::kCoarseStride;
+  const int64_t b = batch.image0.size(0);
+  if (bf16) {
+    at::autocast::set_cpu_enabled(true);
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+  }
+  const BackboneFeatures both = model->ExtractFeatures(torch::cat({batch.image0, batch.image1}));
+  const CoarseTokens tokens =
+      model->TransformCoarse(both.coarse.slice(0, 0, b), both.coarse.slice(0, b), {}, {});
+  torch::Tensor conf = DualSoftmaxConfidence(tokens.f0.to(torch::kFloat32),
+                                             tokens.f1.to(torch::kFloat32), {}, {},
+                                             config.matching.temperature);
+  const CoarseMatches predicted =
+      ExtractCoarseMatches(conf.detach(), tokens.grid0, tokens.grid1, {}, {},
+                           config.matching.threshold, config.matching.border_rm);
+  const CoarseSupervision sup =
+      BuildCoarseSupervision(GeometryPointers(batch), tokens.grid0, tokens.grid1, kStride);
+  const CoarseMatches fine_matches =
+      TrainingFineMatches(predicted, sup.matches, b, tokens.grid0.tokens(), tokens.grid1.tokens(),
+                          kCoarsePercent, kPadMin);
+  MatchOutput out;
+  model->RefineFine(both.fine.slice(0, 0, b), both.fine.slice(0, b), tokens, fine_matches, out);
+  if (bf16) {
+    at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+  }
+  const double radius_px = (config.fine.window / 2) * ModelConfig::kFineStride;
+  const torch::Tensor targets = FineTargets(sup, fine_matches, tokens.grid1, kStride, radius_px);
+
+  StepLosses losses;
+  losses.coarse = CoarseFocalLoss(conf, sup.conf_gt, {}, {});
+  losses.fine = FineLoss(out.expec_f.to(torch::kFloat32), targets);
+  losses.total = losses.coarse + losses.fine;
+  losses.n_gt = sup.matches.size();
+  losses.n_pred = predicted.size();
+  return losses;
+}
+
+struct Validation {
+  double precision = 0, recall = 0, f1 = 0, epe_px = 0;
+  int64_t predicted = 0;
+};
+
+// Coarse precision/recall (a prediction is correct when its refined image-1 point lies within
+// 3 px of the true one) and the median refined end-point error of matches within 8 px.
+Validation Validate(LoflatModel& model, const HomographyDataset& data, int pairs, int batch_size) {
+  torch::NoGradGuard no_grad;
+  model->eval();
+  int64_t correct = 0, predicted = 0, truth = 0;
+  std::vector<double> errors;
+  for (int first = 0; first < pairs; first += batch_size) {
+    const Batch batch = MakeBatch(data, kValidationSeed, first, std::min(batch_size, pairs - first));
+    const MatchOutput out = model->forward(batch.image0, batch.image1);
+    const GridSize g0{batch.image0.size(2) / 8, batch.image0.size(3) / 8};
+    const GridSize g1{batch.image1.size(2) / 8, batch.image1.size(3) / 8};
+    truth += BuildCoarseSupervision(GeometryPointers(batch), g0, g1, 8).matches.size();
+    for (int64_t m = 0; m < out.coarse.size(); ++m) {
+      const int64_t b = out.coarse.b_ids[m].item<int64_t>();
+      const torch::Tensor p0 = out.mkpts0_f[m].to(torch::kFloat64).view({1, 2});
+      const torch::Tensor expected = batch.geometry[b].Warp0To1(p0);
+      const double err =
+          (expected - out.mkpts1_f[m].to(torch::kFloat64).view({1, 2})).norm().item<double>();
+      ++predicted;
+      if (std::isfinite(err) && err < 3.0) ++correct;
+      if (std::isfinite(err) && err < 8.0) errors.push_back(err);
+    }
+  }
+  model->train();
+  Validation v;
+  v.predicted = predicted;
+  v.precision = predicted > 0 ? static_cast<double>(correct) / predicted : 0.0;
+  v.recall = truth > 0 ? static_cast<double>(correct) / truth : 0.0;
+  v.f1 = v.precision + v.recall > 0 ? 2 * v.precision * v.recall / (v.precision + v.recall) : 0.0;
+  if (!errors.empty()) {
+    std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+    v.epe_px = errors[errors.size() / 2];
+  }
+  return v;
+}
+
+struct RunState {
+  int64_t step = 0;
+  double elapsed_seconds = 0;
+  double best_f1 = -1;
+};
+
+void SaveCheckpoint(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
+                    const RunState& state) {
+  const fs::path dir = fs::path(o.run_dir) / "checkpoint";
+  const fs::path tmp = fs::path(o.run_dir) / "checkpoint.tmp";
+  const fs::path old = fs::path(o.run_dir) / "checkpoint.old";
+  fs::remove_all(tmp);
+  fs::create_directories(tmp);
+  SaveWeights(*model, (tmp / "model.safetensors").string(),
+              {{"config", o.config}, {"step", std::to_string(state.step)}});
+  torch::save(optimizer, (tmp / "optimizer.pt").string());
+  nlohmann::json j = {{"step", state.step},
+                      {"elapsed_seconds", state.elapsed_seconds},
+                      {"best_f1", state.best_f1},
+                      {"config", o.config},
+                      {"seed", o.seed},
+                      {"batch", o.batch},
+                      {"width", o.size.width},
+                      {"height", o.size.height}};
+  std::ofstream(tmp / "state.json") << j.dump(2) << '\n';
+  // Swap in the new checkpoint; at every moment one complete checkpoint exists on disk.
+  fs::remove_all(old);
+  if (fs::exists(dir)) fs::rename(dir, old);
+  fs::rename(tmp, dir);
+  fs::remove_all(old);
+  fs::copy_file(dir / "model.safetensors", fs::path(o.run_dir) / "last.safetensors",
+                fs::copy_options::overwrite_existing);
+}
+
+bool LoadCheckpoint(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
+                    RunState& state) {
+  fs::path dir = fs::path(o.run_dir) / "checkpoint";
+  if (!fs::exists(dir / "state.json") && fs::exists(fs::path(o.run_dir) / "checkpoint.old")) {
+    dir = fs::path(o.run_dir) / "checkpoint.old";  // interrupted while swapping
+  }
+  if (!fs::exists(dir / "state.json")) return false;
+  nlohmann::json j;
+  std::ifstream(dir / "state.json") >> j;
+  if (j.at("config").get<std::string>() != o.config || j.at("batch").get<int>() != o.batch ||
+      j.at("width").get<int>() != o.size.width || j.at("height").get<int>() != o.size.height ||
+      j.at("seed").get<uint64_t>() != o.seed) {
+    throw std::runtime_error("checkpoint in '" + dir.string() +
+                             "' was made with another config, batch, size or seed (" + j.dump() +
+                             "); use a new --run_dir, or --init to start from its weights");
+  }
+  LoadWeights(*model, (dir / "model.safetensors").string());
+  torch::load(optimizer, (dir / "optimizer.pt").string());
+  state.step = j.at("step").get<int64_t>();
+  state.elapsed_seconds = j.at("elapsed_seconds").get<double>();
+  state.best_f1 = j.at("best_f1").get<double>();
+  return true;
+}
+
+std::string FormatDuration(double seconds) {
+  std::ostringstream s;
+  const auto total = static_cast<int64_t>(seconds);
+  s << total / 3600 << "h" << std::setw(2) << std::setfill('0') << (total / 60) % 60 << "m";
+  return s.str();
+}
+
+}  // namespace
+
+double LearningRate(const TrainerOptions& o, int64_t step) {
+  if (step < o.warmup_steps) return o.lr * (0.1 + 0.9 * static_cast<double>(step) / o.warmup_steps);
+  const double span = std::max<double>(1.0, static_cast<double>(o.total_steps - o.warmup_steps));
+  const double t = std::min(1.0, (step - o.warmup_steps) / span);
+  return o.lr * (0.05 + 0.95 * 0.5 * (1.0 + std::cos(M_PI * t)));
+}
+
+void Train(const TrainerOptions& o) {
+  fs::create_directories(o.run_dir);
+  const HomographyDatasetOptions data_options = DefaultTrainingDataOptions(o.size);
+  const HomographyDataset train(o.data_dir, DataSplit::kTrain, data_options);
+  const HomographyDataset validation(o.data_dir, DataSplit::kValidation, data_options);
+  std::cerr << "loflat_train: " << train.source_count() << " training and "
+            << validation.source_count() << " validation photographs from " << o.data_dir << '\n';
+
+  torch::manual_seed(o.seed);
+  LoflatModel model(ModelConfig::Preset(o.config));
+  model->train();
+  torch::optim::AdamW optimizer(
+      model->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+
+  RunState state;
+  if (LoadCheckpoint(o, model, optimizer, state)) {
+    std::cerr << "loflat_train: resumed " << o.run_dir << " at step " << state.step << '\n';
+  } else if (!o.init_weights.empty()) {
+    WeightsLoadOptions allow;
+    allow.allow_missing = true;
+    const WeightsLoadReport r = LoadWeights(*model, o.init_weights, allow);
+    std::cerr << "loflat_train: initialised from " << o.init_weights << ": " << r.Summary() << '\n';
+  }
+
+  const fs::path log_path = fs::path(o.run_dir) / "log.csv";
+  const bool new_log = !fs::exists(log_path);
+  std::ofstream log(log_path, std::ios::app);
+  if (new_log) {
+    log << "step,elapsed_s,lr,loss,loss_coarse,loss_fine,n_gt,n_pred,grad_norm,val_precision,"
+           "val_recall,val_f1,val_epe_px\n";
+  }
+
+  std::signal(SIGINT, RequestStop);
+  std::signal(SIGTERM, RequestStop);
+  const int64_t last_step = o.max_steps >= 0 ? o.max_steps : o.total_steps;
+  const auto run_start = Clock::now();
+  auto last_checkpoint = Clock::now();
+  double window_seconds = 0;
+  int window_steps = 0;
+  const double elapsed_at_start = state.elapsed_seconds;
+
+  while (state.step < last_step && !g_stop_requested) {
+    const auto step_start = Clock::now();
+    torch::manual_seed(o.seed * 1000003ull + static_cast<uint64_t>(state.step));
+    const double lr = LearningRate(o, state.step);
+    for (auto& group : optimizer.param_groups()) {
+      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+    }
+    const Batch batch =
+        MakeBatch(train, o.seed, static_cast<uint64_t>(state.step) * o.batch, o.batch);
+    optimizer.zero_grad();
+    const StepLosses losses = ForwardLosses(model, batch, o.bf16);
+    losses.total.backward();
+    const double grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
+    optimizer.step();
+    ++state.step;
+
+    const double step_seconds = std::chrono::duration<double>(Clock::now() - step_start).count();
+    state.elapsed_seconds += step_seconds;
+    window_seconds += step_seconds;
+    ++window_steps;
+
+    Validation v;
+    const bool validate = state.step % o.validate_every == 0 || state.step == last_step;
+    if (validate) {
+      v = Validate(model, validation, o.validation_pairs, o.batch);
+      if (v.f1 > state.best_f1) {
+        state.best_f1 = v.f1;
+        SaveWeights(*model, (fs::path(o.run_dir) / "best.safetensors").string(),
+                    {{"config", o.config}, {"step", std::to_string(state.step)},
+                     {"val_f1", std::to_string(v.f1)}});
+      }
+    }
+    log << state.step << ',' << state.elapsed_seconds << ',' << lr << ','
+        << losses.total.item<double>() << ',' << losses.coarse.item<double>() << ','
+        << losses.fine.item<double>() << ',' << losses.n_gt << ',' << losses.n_pred << ','
+        << grad_norm;
+    if (validate) {
+      log << ',' << v.precision << ',' << v.recall << ',' << v.f1 << ',' << v.epe_px;
+    } else {
+      log << ",,,,";
+    }
+    log << '\n' << std::flush;
+
+    if (state.step % o.log_every == 0 || validate) {
+      const double rate = window_steps / window_seconds;
+      std::cerr << "step " << state.step << '/' << last_step << " | " << std::fixed
+                << std::setprecision(3) << rate << " it/s (" << rate * o.batch
+                << " pairs/s) | loss " << losses.total.item<double>() << " (c "
+                << losses.coarse.item<double>() << ", f " << losses.fine.item<double>()
+                << ") | lr " << std::scientific << std::setprecision(2) << lr << std::fixed
+                << " | ETA " << FormatDuration((last_step - state.step) / rate);
+      if (validate) {
+        std::cerr << std::setprecision(3) << " | val P " << v.precision << " R " << v.recall
+                  << " F1 " << v.f1 << " EPE " << v.epe_px << " px";
+      }
+      std::cerr << '\n';
+      window_seconds = 0;
+      window_steps = 0;
+    }
+    const double run_minutes =
+        std::chrono::duration<double>(Clock::now() - run_start).count() / 60.0;
+    if (std::chrono::duration<double>(Clock::now() - last_checkpoint).count() >
+        o.checkpoint_minutes * 60.0) {
+      SaveCheckpoint(o, model, optimizer, state);
+      last_checkpoint = Clock::now();
+    }
+    if (o.max_minutes > 0 && run_minutes > o.max_minutes) break;
+  }
+  SaveCheckpoint(o, model, optimizer, state);
+  std::cerr << "loflat_train: stopped at step " << state.step << " after "
+            << FormatDuration(state.elapsed_seconds - elapsed_at_start) << " (total "
+            << FormatDuration(state.elapsed_seconds) << "); checkpoint in " << o.run_dir
+            << "/checkpoint\n";
+}
+
+}  // namespace loflat

@@ -1,0 +1,40 @@
+// The training loop: supervision from known geometry, LoFTR's losses, AdamW with warm-up and
+// cosine decay, gradient clipping, validation, a CSV log, and checkpoints that resume exactly
+// (model, optimizer, step; the data are a pure function of the step).
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+
+namespace loflat {
+
+struct TrainerOptions {
+  std::string data_dir;      // photographs for homographic pairs
+  std::string run_dir;       // checkpoint/, log.csv, best.safetensors, last.safetensors
+  std::string config = "loflat-s";
+  std::string init_weights;  // optional starting weights (new tensors allowed)
+  cv::Size size{320, 240};
+  int batch = 4;
+  double lr = 4e-4;  // peak rate (LoFTR's 6e-3 per 64 pairs would be 3.75e-4 at batch 4)
+  double weight_decay = 0.1;
+  double clip_norm = 0.5;
+  int warmup_steps = 1000;       // linear from 10% of lr
+  int64_t total_steps = 300000;  // cosine decay to 5% of lr at this step
+  int64_t max_steps = -1;        // stop at this step (-1: total_steps)
+  double max_minutes = -1;       // stop this run after this wall time (-1: no limit)
+  double checkpoint_minutes = 5;
+  int validate_every = 500;
+  int validation_pairs = 48;
+  uint64_t seed = 66;
+  int log_every = 10;
+  bool bf16 = false;  // bf16 autocast for the forward pass
+};
+
+// Runs (or resumes, if run_dir/checkpoint exists) until max_steps, max_minutes or SIGINT/SIGTERM,
+// then writes a checkpoint. Throws std::runtime_error on bad data or a foreign checkpoint.
+void Train(const TrainerOptions& options);
+
+// Learning rate at `step`: linear warm-up from 0.1 lr, then cosine from lr to 0.05 lr.
+double LearningRate(const TrainerOptions& options, int64_t step);
+
+}  // namespace loflat

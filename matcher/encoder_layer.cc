@@ -47,8 +47,10 @@ torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
                                         GridSize source_grid) {
   torch::Tensor message = attention_->Attend(q_proj_(x), k_proj_(source), v_proj_(source), x_mask,
                                              source_mask, x_grid, source_grid);
-  message = norm1_(merge_(message));
-  message = norm2_(mlp_->forward(torch::cat({x, message}, /*dim=*/2)));
+  // LayerNorm in fp32: LibTorch 1.13's CPU autocast leaves it uncovered, so bf16 inputs would
+  // meet fp32 weights. A no-op without autocast.
+  message = norm1_(merge_(message).to(torch::kFloat32));
+  message = norm2_(mlp_->forward(torch::cat({x, message}, /*dim=*/2)).to(torch::kFloat32));
   return x + message;
 }
 

@@ -43,10 +43,13 @@ uint64_t ReadU64LittleEndian(const unsigned char* bytes) {
   return value;
 }
 
-}  // namespace
+// The parsed JSON header; leaves `in` at the first data byte.
+struct Header {
+  json entries;
+  uint64_t data_size = 0;
+};
 
-TensorFile ReadSafetensors(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
+Header ReadHeader(std::ifstream& in, const std::string& path) {
   if (!in) throw std::runtime_error("cannot open weights file '" + path + "'");
   in.seekg(0, std::ios::end);
   const auto file_size = static_cast<uint64_t>(in.tellg());
@@ -61,27 +64,53 @@ TensorFile ReadSafetensors(const std::string& path) {
   }
   std::string header_text(header_size, '\0');
   in.read(header_text.data(), static_cast<std::streamsize>(header_size));
-  json header;
+  Header header;
   try {
-    header = json::parse(header_text);
+    header.entries = json::parse(header_text);
   } catch (const json::exception& e) {
     throw std::runtime_error("'" + path + "': corrupt safetensors header: " + e.what());
   }
-  if (!header.is_object()) throw std::runtime_error("'" + path + "': header is not an object");
+  if (!header.entries.is_object()) {
+    throw std::runtime_error("'" + path + "': header is not an object");
+  }
+  header.data_size = file_size - 8 - header_size;
+  return header;
+}
 
-  const uint64_t data_size = file_size - 8 - header_size;
+std::map<std::string, std::string> ParseMetadata(const json& entries, const std::string& path) {
+  std::map<std::string, std::string> metadata;
+  const auto it = entries.find("__metadata__");
+  if (it == entries.end()) return metadata;
+  try {
+    for (const auto& [key, value] : it->items()) metadata[key] = value.get<std::string>();
+  } catch (const json::exception& e) {
+    throw std::runtime_error("'" + path + "': malformed __metadata__: " + e.what());
+  }
+  return metadata;
+}
+
+}  // namespace
+
+std::map<std::string, std::string> ReadSafetensorsMetadata(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return ParseMetadata(ReadHeader(in, path).entries, path);
+}
+
+TensorFile ReadSafetensors(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  const Header parsed = ReadHeader(in, path);
+  const json& header = parsed.entries;
+  const uint64_t data_size = parsed.data_size;
   std::vector<char> data(data_size);
   if (data_size > 0 && !in.read(data.data(), static_cast<std::streamsize>(data_size))) {
     throw std::runtime_error("'" + path + "': cannot read tensor data");
   }
 
   TensorFile file;
+  file.metadata = ParseMetadata(header, path);
   try {
     for (const auto& [name, entry] : header.items()) {
-      if (name == "__metadata__") {
-        for (const auto& [key, value] : entry.items()) file.metadata[key] = value.get<std::string>();
-        continue;
-      }
+      if (name == "__metadata__") continue;
       const std::string where = "'" + path + "' tensor '" + name + "'";
       const torch::ScalarType type = ParseDtype(entry.at("dtype").get<std::string>(), where);
       const auto shape = entry.at("shape").get<std::vector<int64_t>>();

@@ -19,6 +19,9 @@ struct TensorFile {
 // file and what is wrong with it (missing, truncated, bad header, overlapping ranges).
 TensorFile ReadSafetensors(const std::string& path);
 
+// Only the header's "__metadata__" (the tensor data are not read).
+std::map<std::string, std::string> ReadSafetensorsMetadata(const std::string& path);
+
 // Writes to `path` via a temporary file and rename, so a failure never leaves a partial file.
 void WriteSafetensors(const std::string& path, const TensorFile& file);
 

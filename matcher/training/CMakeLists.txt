@@ -9,9 +9,18 @@ loflat_link_openblas_first(loflat_train)
 target_precompile_headers(loflat_train REUSE_FROM loflat_matcher)
 install(TARGETS loflat_train RUNTIME DESTINATION bin)
 
+# Plotting needs OpenCV only.
+add_library(loflat_training_plot training_plot.cc)
+target_include_directories(loflat_training_plot PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_training_plot PUBLIC ${OpenCV_LIBS})
+add_executable(loflat_plot_training ${CMAKE_CURRENT_SOURCE_DIR}/../tools/loflat_plot_training.cc)
+target_link_libraries(loflat_plot_training PRIVATE loflat_training_plot loflat_common)
+install(TARGETS loflat_plot_training RUNTIME DESTINATION bin)
+
 if(LOFLAT_BUILD_TESTS)
-  add_executable(loflat_training_tests losses_test.cc supervision_test.cc trainer_test.cc)
-  target_link_libraries(loflat_training_tests PRIVATE loflat_training GTest::gtest
+  add_executable(loflat_training_tests losses_test.cc supervision_test.cc trainer_test.cc
+                 training_plot_test.cc)
+  target_link_libraries(loflat_training_tests PRIVATE loflat_training loflat_training_plot GTest::gtest
                         GTest::gtest_main)
   loflat_link_openblas_first(loflat_training_tests)
   target_precompile_headers(loflat_training_tests REUSE_FROM loflat_matcher_tests)

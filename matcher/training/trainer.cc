@@ -68,20 +68,45 @@ struct StepLosses {
   int64_t n_gt = 0, n_pred = 0;
 };
 
+// bf16 autocast for the scope's LibTorch ops (CPU), restored on exit.
+class ScopedBf16Autocast {
+ public:
+  explicit ScopedBf16Autocast(bool enabled) : enabled_(enabled) {
+    if (!enabled_) return;
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    at::autocast::set_cpu_enabled(true);
+  }
+  ~ScopedBf16Autocast() {
+    if (!enabled_) return;
+    at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+  }
+  ScopedBf16Autocast(const ScopedBf16Autocast&) = delete;
+  ScopedBf16Autocast& operator=(const ScopedBf16Autocast&) = delete;
+
+ private:
+  bool enabled_;
+};
+
 StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
   const ModelConfig& config = model->config();
   constexpr int kStride = ModelConfig::kCoarseStride;
   const int64_t b = batch.image0.size(0);
-  if (bf16) {
-    at::autocast::set_cpu_enabled(true);
-    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+  // bf16 (when asked) for the backbone and the coarse transformer, where nearly all the work
+  // is; the dual-softmax, the losses and the fine level stay fp32, since the confidence must
+  // resolve values near 0 and 1 and the fine expectation sub-pixel offsets.
+  BackboneFeatures both;
+  CoarseTokens tokens;
+  {
+    const ScopedBf16Autocast autocast(bf16);
+    both = model->ExtractFeatures(torch::cat({batch.image0, batch.image1}));
+    tokens = model->TransformCoarse(both.coarse.slice(0, 0, b), both.coarse.slice(0, b), {}, {});
   }
-  const BackboneFeatures both = model->ExtractFeatures(torch::cat({batch.image0, batch.image1}));
-  const CoarseTokens tokens =
-      model->TransformCoarse(both.coarse.slice(0, 0, b), both.coarse.slice(0, b), {}, {});
-  torch::Tensor conf = DualSoftmaxConfidence(tokens.f0.to(torch::kFloat32),
-                                             tokens.f1.to(torch::kFloat32), {}, {},
-                                             config.matching.temperature);
+  both.fine = both.fine.to(torch::kFloat32);
+  tokens.f0 = tokens.f0.to(torch::kFloat32);
+  tokens.f1 = tokens.f1.to(torch::kFloat32);
+  const torch::Tensor conf = DualSoftmaxConfidence(tokens.f0, tokens.f1, {}, {},
+                                                   config.matching.temperature);
   const CoarseMatches predicted =
       ExtractCoarseMatches(conf.detach(), tokens.grid0, tokens.grid1, {}, {},
                            config.matching.threshold, config.matching.border_rm);
@@ -92,16 +117,12 @@ StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
                           kCoarsePercent, kPadMin);
   MatchOutput out;
   model->RefineFine(both.fine.slice(0, 0, b), both.fine.slice(0, b), tokens, fine_matches, out);
-  if (bf16) {
-    at::autocast::set_cpu_enabled(false);
-    at::autocast::clear_cache();
-  }
   const double radius_px = (config.fine.window / 2) * ModelConfig::kFineStride;
   const torch::Tensor targets = FineTargets(sup, fine_matches, tokens.grid1, kStride, radius_px);
 
   StepLosses losses;
   losses.coarse = CoarseFocalLoss(conf, sup.conf_gt, {}, {});
-  losses.fine = FineLoss(out.expec_f.to(torch::kFloat32), targets);
+  losses.fine = FineLoss(out.expec_f, targets);
   losses.total = losses.coarse + losses.fine;
   losses.n_gt = sup.matches.size();
   losses.n_pred = predicted.size();

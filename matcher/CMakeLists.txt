@@ -3,6 +3,7 @@ add_library(loflat_matcher
   attention.cc
   coarse_matching.cc
   coarse_matching_streamed.cc
+  cpu_allocator.cc
   encoder_layer.cc
   feature_transformer.cc
   fine_matching.cc
@@ -42,8 +43,9 @@ endfunction()
 
 loflat_tool(loflat_match loflat_matcher)
 loflat_tool(loflat_bench loflat_matcher)
+loflat_tool(loflat_export_weights loflat_matcher)
 loflat_tool(loflat_synth_pair loflat_synthetic)
-foreach(tool loflat_match loflat_bench)
+foreach(tool loflat_match loflat_bench loflat_export_weights)
   loflat_link_openblas_first(${tool})
   target_precompile_headers(${tool} REUSE_FROM loflat_matcher)
 endforeach()
@@ -53,6 +55,7 @@ if(LOFLAT_BUILD_TESTS)
     attention_test.cc
     coarse_matching_test.cc
     coarse_matching_streamed_test.cc
+    cpu_allocator_test.cc
     fine_matching_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc

@@ -5,6 +5,13 @@ namespace {
 
 namespace nn = torch::nn;
 
+// Reduced-precision activations (bf16 autocast) go up to float32; float64 models stay float64.
+torch::Tensor AtLeastFloat32(const torch::Tensor& t) {
+  return t.scalar_type() == torch::kBFloat16 || t.scalar_type() == torch::kHalf
+             ? t.to(torch::kFloat32)
+             : t;
+}
+
 nn::Linear LinearNoBias(int in, int out) { return nn::Linear(nn::LinearOptions(in, out).bias(false)); }
 
 std::shared_ptr<AttentionBase> MakeAttention(const TransformerConfig& c) {
@@ -49,8 +56,8 @@ torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
                                              source_mask, x_grid, source_grid);
   // LayerNorm in fp32: LibTorch 1.13's CPU autocast leaves it uncovered, so bf16 inputs would
   // meet fp32 weights. A no-op without autocast.
-  message = norm1_(merge_(message).to(torch::kFloat32));
-  message = norm2_(mlp_->forward(torch::cat({x, message}, /*dim=*/2)).to(torch::kFloat32));
+  message = norm1_(AtLeastFloat32(merge_(message)));
+  message = norm2_(AtLeastFloat32(mlp_->forward(torch::cat({x, message}, /*dim=*/2))));
   return x + message;
 }
 

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "matcher/cpu_allocator.h"
+
 namespace loflat {
 
 namespace F = torch::nn::functional;
@@ -27,12 +29,26 @@ PairMatcher::PairMatcher(LoflatModel model, PairMatcherOptions options)
     model_->mutable_config().matching.threshold = options_.threshold;
   }
   model_->eval();
+  if (options_.caching_allocator) InstallCachingCpuAllocator();
+  RefreshFastPath();
+}
+
+void PairMatcher::RefreshFastPath() {
+  fast_.reset();
+  if (!options_.fast_path) return;
+  for (const auto& p : model_->parameters()) {
+    if (p.scalar_type() != torch::kFloat32) return;  // float64 models: reference path
+  }
+  InferenceOptions inference;
+  inference.precision = options_.precision;
+  fast_ = std::make_unique<InferenceModel>(*model_, inference);
 }
 
 ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name) {
   torch::NoGradGuard no_grad;
   const PreparedImage prepared = PrepareImage(image, options_.resize_longer_side, name);
-  return {model_->ExtractFeatures(prepared.image), prepared.transform};
+  return {fast_ ? fast_->ExtractFeatures(prepared.image) : model_->ExtractFeatures(prepared.image),
+          prepared.transform};
 }
 
 std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFeatures& b) {
@@ -42,7 +58,8 @@ std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFe
                       std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
   const auto [feats0, mask0] = PadFeatures(a.maps, grid);
   const auto [feats1, mask1] = PadFeatures(b.maps, grid);
-  const MatchOutput out = model_->MatchFeatures(feats0, feats1, mask0, mask1);
+  const MatchOutput out = fast_ ? fast_->MatchFeatures(feats0, feats1, mask0, mask1)
+                                : model_->MatchFeatures(feats0, feats1, mask0, mask1);
 
   const torch::Tensor p0 = a.transform.ToOriginal(out.mkpts0_f.to(torch::kFloat64)).contiguous();
   const torch::Tensor p1 = b.transform.ToOriginal(out.mkpts1_f.to(torch::kFloat64)).contiguous();

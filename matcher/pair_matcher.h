@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "matcher/image_preprocess.h"
+#include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
 
 namespace loflat {
@@ -25,6 +26,14 @@ struct ImageFeatures {
 struct PairMatcherOptions {
   int resize_longer_side = 640;  // <= 0 keeps the image size
   double threshold = -1.0;       // coarse confidence threshold; < 0 keeps the model's
+  // Inference fast path (inference_optimization.h): folded BatchNorm, fused products, streamed
+  // matching; same matches as the model's own forward to float32 rounding. Used for float32
+  // models only; false runs the trainable model's forward.
+  bool fast_path = true;
+  // bf16 products on CPUs with AVX512-BF16 (kAuto; LOFLAT_PRECISION=fp32 turns it off).
+  Precision precision = Precision::kAuto;
+  // Installs the caching CPU allocator (cpu_allocator.h) for the whole process.
+  bool caching_allocator = true;
 };
 
 // Zero-pads features to `grid` (coarse cells; the fine map to 4x that) and returns the mask of
@@ -42,10 +51,15 @@ class PairMatcher {
 
   LoflatModel& model() { return model_; }
   const PairMatcherOptions& options() const { return options_; }
+  // The fast path in use, or null (reference path).
+  const InferenceModel* fast_path() const { return fast_.get(); }
+  // The fast path snapshots the weights when built: call after changing them.
+  void RefreshFastPath();
 
  private:
   LoflatModel model_;
   PairMatcherOptions options_;
+  std::unique_ptr<InferenceModel> fast_;
 };
 
 }  // namespace loflat

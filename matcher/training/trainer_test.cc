@@ -18,8 +18,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Per-test folders: CTest runs the tests of this file in parallel processes.
+fs::path TestDir(const std::string& what) {
+  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
+  return fs::temp_directory_path() /
+         ("loflat_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + what);
+}
+
 fs::path MakeDataFolder() {
-  const fs::path dir = fs::temp_directory_path() / "loflat_trainer_test_data";
+  const fs::path dir = TestDir("data");
   fs::remove_all(dir);
   fs::create_directories(dir / "sub");
   int validation = 0;
@@ -63,8 +70,8 @@ int CountLines(const fs::path& file) {
 
 TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   const fs::path data = MakeDataFolder();
-  const fs::path straight = fs::temp_directory_path() / "loflat_trainer_straight";
-  const fs::path resumed = fs::temp_directory_path() / "loflat_trainer_resumed";
+  const fs::path straight = TestDir("straight");
+  const fs::path resumed = TestDir("resumed");
   fs::remove_all(straight);
   fs::remove_all(resumed);
 

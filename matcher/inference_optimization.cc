@@ -1,0 +1,551 @@
+#include "matcher/inference_optimization.h"
+
+#include <cpuid.h>
+
+#include <cstdlib>
+#include <stdexcept>
+
+#include "matcher/fine_matching.h"
+#include "matcher/position_encoding.h"
+
+namespace loflat {
+namespace {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+using ModuleMap = torch::OrderedDict<std::string, std::shared_ptr<nn::Module>>;
+
+std::shared_ptr<nn::Module> FindModule(const ModuleMap& modules, const std::string& name) {
+  const auto* found = modules.find(name);
+  if (found == nullptr) throw std::invalid_argument("fast path: the model has no module " + name);
+  return *found;
+}
+
+template <typename T>
+const T& ModuleAs(const ModuleMap& modules, const std::string& name) {
+  const auto module = FindModule(modules, name);
+  const T* typed = module->as<T>();
+  if (typed == nullptr)
+    throw std::invalid_argument("fast path: module " + name + " has a wrong type");
+  return *typed;
+}
+
+torch::Tensor Param(nn::Module& module, const std::string& name) {
+  const auto params = module.named_parameters();
+  const auto* found = params.find(name);
+  if (found == nullptr)
+    throw std::invalid_argument("fast path: the model has no parameter " + name);
+  return found->detach();
+}
+
+// x [..., in] times w_t [in, out] (stored in the compute dtype), float32 result.
+torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w_t) {
+  torch::Tensor x2 = x.reshape({-1, x.size(-1)});
+  if (x2.scalar_type() != w_t.scalar_type()) x2 = x2.to(w_t.scalar_type());
+  torch::Tensor y = torch::mm(x2, w_t);
+  if (y.scalar_type() != torch::kFloat32) y = y.to(torch::kFloat32);
+  std::vector<int64_t> sizes = x.sizes().vec();
+  sizes.back() = w_t.size(1);
+  return y.view(sizes);
+}
+
+torch::Tensor Transposed(const torch::Tensor& w, torch::ScalarType dtype) {
+  return w.t().contiguous().to(dtype);
+}
+
+torch::Tensor ApplyMask(const torch::Tensor& x, const torch::Tensor& mask) {
+  if (!mask.defined()) return x;
+  return x * mask.unsqueeze(-1).to(x.dtype());
+}
+
+// An all-valid mask changes nothing in attention (the valid count is the length); dropping it
+// lets both images share one batch.
+torch::Tensor DropTrivialMask(const torch::Tensor& mask) {
+  if (!mask.defined() || !mask.all().item<bool>()) return mask;
+  return {};
+}
+
+torch::Tensor Upsample2x(const torch::Tensor& x) {  // as resnet_fpn.cc
+  return F::interpolate(x, F::InterpolateFuncOptions()
+                               .scale_factor(std::vector<double>{2.0, 2.0})
+                               .mode(torch::kBilinear)
+                               .align_corners(true));
+}
+
+}  // namespace
+
+bool CpuHasAvx512Bf16() {
+  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+  if (!__get_cpuid_count(1, 0, &eax, &ebx, &ecx, &edx) || !(ecx & (1u << 27))) return false;
+  // The OS must save the AVX-512 state (XCR0: SSE, AVX, opmask, ZMM_Hi256, Hi16_ZMM).
+  unsigned xcr0_lo = 0, xcr0_hi = 0;
+  __asm__("xgetbv" : "=a"(xcr0_lo), "=d"(xcr0_hi) : "c"(0));
+  if ((xcr0_lo & 0xE6u) != 0xE6u) return false;
+  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx) || !(ebx & (1u << 16))) return false;
+  if (!__get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx)) return false;
+  return (eax & (1u << 5)) != 0;  // AVX512_BF16
+}
+
+std::string ToString(Precision precision) {
+  switch (precision) {
+    case Precision::kAuto:
+      return "auto";
+    case Precision::kFloat32:
+      return "fp32";
+    case Precision::kBFloat16:
+      return "bf16";
+  }
+  return "?";
+}
+
+Precision ParsePrecision(const std::string& text) {
+  if (text == "auto") return Precision::kAuto;
+  if (text == "fp32") return Precision::kFloat32;
+  if (text == "bf16") return Precision::kBFloat16;
+  throw std::invalid_argument("precision must be auto, fp32 or bf16, got '" + text + "'");
+}
+
+Precision ResolvePrecision(Precision requested) {
+  if (requested == Precision::kAuto) {
+    if (const char* env = std::getenv("LOFLAT_PRECISION")) requested = ParsePrecision(env);
+  }
+  if (requested == Precision::kAuto) {
+    return CpuHasAvx512Bf16() ? Precision::kBFloat16 : Precision::kFloat32;
+  }
+  if (requested == Precision::kBFloat16 && !CpuHasAvx512Bf16()) {
+    throw std::invalid_argument("bf16 inference needs a CPU with AVX512-BF16");
+  }
+  return requested;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Backbone
+
+torch::Tensor FoldedConv::operator()(const torch::Tensor& x) const {
+  return torch::conv2d(x, weight, bias, {stride, stride}, {padding, padding}, {1, 1}, groups);
+}
+
+FoldedConv FoldConvBatchNorm(const nn::Conv2dImpl& conv, const nn::BatchNorm2dImpl* bn,
+                             torch::ScalarType dtype, bool channels_last) {
+  torch::NoGradGuard no_grad;
+  torch::Tensor w = conv.weight.detach().to(torch::kFloat64);
+  const int64_t out = w.size(0);
+  torch::Tensor b = conv.bias.defined() ? conv.bias.detach().to(torch::kFloat64)
+                                        : torch::zeros({out}, torch::kFloat64);
+  if (bn != nullptr) {
+    const torch::Tensor gamma = bn->weight.defined() ? bn->weight.detach().to(torch::kFloat64)
+                                                     : torch::ones({out}, torch::kFloat64);
+    const torch::Tensor beta = bn->bias.defined() ? bn->bias.detach().to(torch::kFloat64)
+                                                  : torch::zeros({out}, torch::kFloat64);
+    const torch::Tensor scale =
+        gamma / torch::sqrt(bn->running_var.to(torch::kFloat64) + bn->options.eps());
+    w = w * scale.view({-1, 1, 1, 1});
+    b = beta + (b - bn->running_mean.to(torch::kFloat64)) * scale;
+  }
+  FoldedConv folded;
+  folded.weight = w.to(dtype);
+  if (channels_last) folded.weight = folded.weight.contiguous(torch::MemoryFormat::ChannelsLast);
+  folded.bias = b.to(dtype);
+  folded.stride = (*conv.options.stride())[0];
+  folded.padding = w.size(2) / 2;  // every backbone convolution pads kernel / 2
+  folded.groups = conv.options.groups();
+  return folded;
+}
+
+FusedBackbone::FusedBackbone(nn::Module& backbone, const BackboneConfig& config,
+                             torch::ScalarType dtype, bool channels_last, bool float32_fine_head)
+    : dtype_(dtype),
+      fine_head_dtype_(float32_fine_head ? torch::kFloat32 : dtype),
+      channels_last_(channels_last) {
+  const ModuleMap modules = backbone.named_modules();
+  const auto fold = [&](const std::string& conv, const std::string& bn, torch::ScalarType type) {
+    const auto* norm = bn.empty() ? nullptr : &ModuleAs<nn::BatchNorm2dImpl>(modules, bn);
+    return FoldConvBatchNorm(ModuleAs<nn::Conv2dImpl>(modules, conv), norm, type, channels_last);
+  };
+  // The stem reads the image in float32: bf16 cannot hold 8-bit grey levels exactly, and the
+  // 1-channel 7x7 convolution is under 1% of the backbone's work.
+  stem_ = FoldConvBatchNorm(ModuleAs<nn::Conv2dImpl>(modules, "conv1"),
+                            &ModuleAs<nn::BatchNorm2dImpl>(modules, "bn1"), torch::kFloat32,
+                            channels_last);
+  for (int s = 0; s < 3; ++s) {
+    std::vector<Block> blocks;
+    for (int i = 0; i < config.blocks_per_stage[s]; ++i) {
+      const std::string p = "layer" + std::to_string(s + 1) + "." + std::to_string(i) + ".";
+      Block block;
+      block.conv1 = fold(p + "conv1", p + "bn1", dtype);
+      block.conv2 = fold(p + "conv2", p + "bn2", dtype);
+      block.has_downsample = modules.contains(p + "downsample");
+      if (block.has_downsample)
+        block.downsample = fold(p + "downsample.0", p + "downsample.1", dtype);
+      blocks.push_back(std::move(block));
+    }
+    stages_.push_back(std::move(blocks));
+  }
+  layer3_out_ = fold("layer3_outconv", "", dtype);
+  layer2_out_ = fold("layer2_outconv", "", dtype);
+  layer2_merge_a_ = fold("layer2_outconv2.0", "layer2_outconv2.1", dtype);
+  layer2_merge_b_ = fold("layer2_outconv2.3", "", dtype);
+  layer1_out_ = fold("layer1_outconv", "", fine_head_dtype_);
+  layer1_merge_a_ = fold("layer1_outconv2.0", "layer1_outconv2.1", fine_head_dtype_);
+  layer1_merge_b_ = fold("layer1_outconv2.3", "", fine_head_dtype_);
+}
+
+BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
+  torch::NoGradGuard no_grad;
+  torch::Tensor x = stem_(image.to(torch::kFloat32)).relu_().to(dtype_);
+  if (channels_last_) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
+  std::vector<torch::Tensor> outputs;  // 1/2, 1/4, 1/8
+  for (const auto& stage : stages_) {
+    for (const Block& block : stage) {
+      torch::Tensor y = block.conv2(block.conv1(x).relu_());
+      y.add_(block.has_downsample ? block.downsample(x) : x).relu_();
+      x = std::move(y);
+    }
+    outputs.push_back(x);
+  }
+  torch::Tensor coarse = layer3_out_(outputs[2]);
+  torch::Tensor f4 = layer2_out_(outputs[1]).add_(Upsample2x(coarse));
+  f4 = layer2_merge_a_(f4);
+  f4 = layer2_merge_b_(torch::leaky_relu_(f4, 0.01));
+  torch::Tensor fine =
+      layer1_out_(outputs[0].to(fine_head_dtype_)).add_(Upsample2x(f4.to(fine_head_dtype_)));
+  fine = layer1_merge_a_(fine);
+  fine = layer1_merge_b_(torch::leaky_relu_(fine, 0.01));
+  return {coarse.to(torch::kFloat32), fine.to(torch::kFloat32)};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Transformer
+
+struct FastTransformer::Layer {
+  torch::Tensor w_self;   // [C, 5C]: q, k, v and the MLP's x-half, from x
+  torch::Tensor w_qh;     // [C, 3C]: q and the MLP's x-half (cross layers)
+  torch::Tensor w_kv;     // [C, 2C]: k and v from the source (cross layers)
+  torch::Tensor w_merge;  // [C, C]
+  torch::Tensor w_mlp_m;  // [C, 2C]: the MLP's message-half
+  torch::Tensor w_mlp2;   // [2C, C]
+  torch::Tensor norm1_w, norm1_b, norm2_w, norm2_b;
+  double norm1_eps = 1e-5, norm2_eps = 1e-5;
+  // Focused attention.
+  torch::Tensor kernel_scale;  // softplus(scale), [1, 1, C]
+  torch::Tensor dwc_w, dwc_b;  // the head-shared depth-wise kernel repeated over heads, [C,1,k,k]
+  int64_t dwc_padding = 0;
+};
+
+FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfig& config,
+                                 torch::ScalarType dtype)
+    : config_(config), dtype_(dtype) {
+  torch::NoGradGuard no_grad;
+  const ModuleMap modules = transformer.named_modules();
+  const int64_t c = config.d_model;
+  for (size_t i = 0; i < config.layers.size(); ++i) {
+    const std::string p = "layers." + std::to_string(i);
+    nn::Module& module = *FindModule(modules, p);
+    auto layer = std::make_shared<Layer>();
+    const torch::Tensor wq = Param(module, "q_proj.weight"), wk = Param(module, "k_proj.weight"),
+                        wv = Param(module, "v_proj.weight"), w1 = Param(module, "mlp.0.weight");
+    const torch::Tensor w1x = w1.slice(1, 0, c), w1m = w1.slice(1, c, 2 * c);
+    layer->w_self = Transposed(torch::cat({wq, wk, wv, w1x}, 0), dtype);
+    layer->w_qh = Transposed(torch::cat({wq, w1x}, 0), dtype);
+    layer->w_kv = Transposed(torch::cat({wk, wv}, 0), dtype);
+    layer->w_merge = Transposed(Param(module, "merge.weight"), dtype);
+    layer->w_mlp_m = Transposed(w1m, dtype);
+    layer->w_mlp2 = Transposed(Param(module, "mlp.2.weight"), dtype);
+    layer->norm1_w = Param(module, "norm1.weight");
+    layer->norm1_b = Param(module, "norm1.bias");
+    layer->norm2_w = Param(module, "norm2.weight");
+    layer->norm2_b = Param(module, "norm2.bias");
+    layer->norm1_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm1").options.eps();
+    layer->norm2_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm2").options.eps();
+    if (config.attention == AttentionType::kFocused) {
+      layer->kernel_scale = F::softplus(Param(module, "attention.scale"));
+      const torch::Tensor w = Param(module, "attention.dwc.weight");
+      layer->dwc_w = w.repeat({config.nhead, 1, 1, 1}).contiguous();
+      layer->dwc_b = Param(module, "attention.dwc.bias").repeat({config.nhead});
+      layer->dwc_padding = w.size(2) / 2;
+    }
+    layers_.push_back(std::move(layer));
+  }
+}
+
+torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q_in,
+                                      const torch::Tensor& k_in, const torch::Tensor& v_in,
+                                      const torch::Tensor& q_mask, const torch::Tensor& kv_mask,
+                                      GridSize q_grid, GridSize kv_grid) const {
+  const int64_t b = q_in.size(0), l = q_in.size(1), s = k_in.size(1), c = q_in.size(2);
+  const int64_t h = config_.nhead, dh = c / h;
+  const bool focused = config_.attention == AttentionType::kFocused;
+  torch::Tensor q, k;
+  const torch::Tensor v = ApplyMask(v_in, kv_mask);
+  torch::Tensor kv_scale, k_scale;  // [B, 1, 1, 1] or scalars
+  double out_scale = 1.0;
+  if (focused) {
+    const double p = config_.focusing_factor;
+    constexpr double kKernelEps = FocusedLinearAttentionImpl::kKernelEps;
+    q = ApplyMask(FocusingFunction((torch::relu(q_in) + kKernelEps) / layer.kernel_scale, p),
+                  q_mask);
+    k = ApplyMask(FocusingFunction((torch::relu(k_in) + kKernelEps) / layer.kernel_scale, p),
+                  kv_mask);
+    const torch::Tensor count =
+        kv_mask.defined() ? kv_mask.sum(1).clamp_min(1).to(torch::kFloat32).view({-1, 1, 1, 1})
+                          : torch::full({b, 1, 1, 1}, static_cast<double>(s));
+    kv_scale = k_scale = 1.0 / count;
+  } else {
+    q = ApplyMask(F::elu(q_in) + 1, q_mask);
+    k = ApplyMask(F::elu(k_in) + 1, kv_mask);
+    kv_scale = torch::full({1, 1, 1, 1}, 1.0 / static_cast<double>(s));
+    k_scale = torch::ones({1, 1, 1, 1});
+    out_scale = static_cast<double>(s);
+  }
+  torch::Tensor out;
+  if (b * h <= 64) {
+    // Per head: [K^T V * a | sum_s K * c], so that one product gives numerator and normaliser.
+    const torch::Tensor k4 = k.reshape({b, s, h, dh});
+    const torch::Tensor kv =
+        torch::matmul(k4.permute({0, 2, 3, 1}), v.reshape({b, s, h, dh}).permute({0, 2, 1, 3}));
+    const torch::Tensor k_sum = k4.sum(1).unsqueeze(-1);  // [B, h, dh, 1]
+    const torch::Tensor kv_ext = torch::cat({kv * kv_scale, k_sum * k_scale}, -1);
+    const torch::Tensor o =
+        torch::matmul(q.reshape({b, l, h, dh}).permute({0, 2, 1, 3}), kv_ext);  // [B,h,L,dh+1]
+    out = o.narrow(-1, 0, dh) / (o.narrow(-1, dh, 1) + FocusedLinearAttentionImpl::kEps);
+    out = out.permute({0, 2, 1, 3}).reshape({b, l, c});
+  } else {
+    // Many small batch elements (fine windows): per-head products would be b * h tiny GEMMs, so
+    // compute all heads at once with the block-diagonal part of K^T V and per-head sums of K
+    // as h extra columns: [B, C, C + h], one batched product each way.
+    const torch::Tensor head_of = torch::arange(c).div(dh, "floor");
+    const torch::Tensor block = head_of.unsqueeze(1).eq(head_of.unsqueeze(0)).to(torch::kFloat32);
+    const torch::Tensor indicator =
+        head_of.unsqueeze(1).eq(torch::arange(h).unsqueeze(0)).to(torch::kFloat32);  // [C, h]
+    const torch::Tensor kv = torch::bmm(k.transpose(1, 2), v).mul_(block);           // [B, C, C]
+    const torch::Tensor k_sum = k.sum(1).unsqueeze(-1) * indicator;                  // [B, C, h]
+    const torch::Tensor kv_ext =
+        torch::cat({kv.mul_(kv_scale.view({-1, 1, 1})), k_sum.mul_(k_scale.view({-1, 1, 1}))}, -1);
+    const torch::Tensor o = torch::bmm(q, kv_ext);  // [B, L, C + h]
+    out = (o.narrow(-1, 0, c).reshape({b, l, h, dh}) /
+           (o.narrow(-1, c, h).unsqueeze(-1) + FocusedLinearAttentionImpl::kEps))
+              .reshape({b, l, c});
+  }
+  if (out_scale != 1.0) out.mul_(out_scale);
+  if (!focused) return out;
+
+  // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
+  // head-shared kernel repeated over heads acts on all C channels at once.
+  const torch::Tensor image =
+      v.contiguous().view({b, kv_grid.height, kv_grid.width, c}).permute({0, 3, 1, 2});
+  torch::Tensor dw = torch::conv2d(image, layer.dwc_w, layer.dwc_b, {1, 1},
+                                   {layer.dwc_padding, layer.dwc_padding}, {1, 1}, c);
+  if (kv_grid != q_grid) {
+    dw = F::interpolate(dw, F::InterpolateFuncOptions()
+                                .size(std::vector<int64_t>{q_grid.height, q_grid.width})
+                                .mode(torch::kBilinear)
+                                .align_corners(false));
+  }
+  return out.add_(dw.permute({0, 2, 3, 1}).reshape({b, l, c}));
+}
+
+torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Tensor& x,
+                                            const torch::Tensor& source,
+                                            const torch::Tensor& x_mask,
+                                            const torch::Tensor& source_mask, GridSize x_grid,
+                                            GridSize source_grid, bool self) const {
+  const int64_t c = config_.d_model;
+  torch::Tensor q, k, v, hx;
+  if (self) {
+    const torch::Tensor p = Product(x, layer.w_self);
+    q = p.narrow(-1, 0, c);
+    k = p.narrow(-1, c, c);
+    v = p.narrow(-1, 2 * c, c);
+    hx = p.narrow(-1, 3 * c, 2 * c);
+  } else {
+    const torch::Tensor pq = Product(x, layer.w_qh), pkv = Product(source, layer.w_kv);
+    q = pq.narrow(-1, 0, c);
+    hx = pq.narrow(-1, c, 2 * c);
+    k = pkv.narrow(-1, 0, c);
+    v = pkv.narrow(-1, c, c);
+  }
+  torch::Tensor message = Attend(layer, q, k, v, x_mask, source_mask, x_grid, source_grid);
+  message = torch::layer_norm(Product(message, layer.w_merge), {c}, layer.norm1_w, layer.norm1_b,
+                              layer.norm1_eps);
+  const torch::Tensor hidden = Product(message, layer.w_mlp_m).add_(hx).relu_();
+  message = torch::layer_norm(Product(hidden, layer.w_mlp2), {c}, layer.norm2_w, layer.norm2_b,
+                              layer.norm2_eps);
+  return x + message;
+}
+
+std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f0, torch::Tensor f1,
+                                                                 torch::Tensor mask0,
+                                                                 torch::Tensor mask1,
+                                                                 GridSize grid0,
+                                                                 GridSize grid1) const {
+  torch::NoGradGuard no_grad;
+  mask0 = DropTrivialMask(mask0);
+  mask1 = DropTrivialMask(mask1);
+  const int64_t batch = f0.size(0);
+  const bool batch_self =
+      grid0 == grid1 && f0.size(0) == f1.size(0) && mask0.defined() == mask1.defined();
+  const torch::Tensor mask01 = batch_self && mask0.defined() ? torch::cat({mask0, mask1}) : mask0;
+  for (size_t i = 0; i < layers_.size(); ++i) {
+    const Layer& layer = *layers_[i];
+    if (config_.layers[i] == LayerType::kSelf) {
+      if (batch_self) {
+        const torch::Tensor x = torch::cat({f0, f1});
+        const torch::Tensor y = LayerForward(layer, x, x, mask01, mask01, grid0, grid0, true);
+        f0 = y.narrow(0, 0, batch);
+        f1 = y.narrow(0, batch, batch);
+      } else {
+        f0 = LayerForward(layer, f0, f0, mask0, mask0, grid0, grid0, true);
+        f1 = LayerForward(layer, f1, f1, mask1, mask1, grid1, grid1, true);
+      }
+    } else {
+      f0 = LayerForward(layer, f0, f1, mask0, mask1, grid0, grid1, false);
+      f1 = LayerForward(layer, f1, f0, mask1, mask0, grid1, grid0, false);
+    }
+  }
+  return {f0.contiguous(), f1.contiguous()};
+}
+
+// ---------------------------------------------------------------------------------------------
+// The whole model
+
+torch::Tensor GatherWindowsUnpadded(const torch::Tensor& feat, const torch::Tensor& b_ids,
+                                    const torch::Tensor& ids, GridSize coarse_grid, int window,
+                                    int stride) {
+  const int64_t batch = feat.size(0), channels = feat.size(1);
+  const int64_t hf = feat.size(2), wf = feat.size(3), radius = window / 2;
+  const auto long_opts = torch::TensorOptions().dtype(torch::kLong).device(feat.device());
+  const torch::Tensor xc = torch::remainder(ids, coarse_grid.width) * stride;
+  const torch::Tensor yc = torch::div(ids, coarse_grid.width, "floor") * stride;
+  const torch::Tensor offsets = torch::arange(-radius, window - radius, long_opts);
+  const torch::Tensor rows = yc.view({-1, 1, 1}) + offsets.view({1, -1, 1});  // [M, w, 1]
+  const torch::Tensor cols = xc.view({-1, 1, 1}) + offsets.view({1, 1, -1});  // [M, 1, w]
+  const torch::Tensor inside = (rows >= 0) & (rows < hf) & (cols >= 0) & (cols < wf);
+  const torch::Tensor flat =
+      (b_ids.view({-1, 1, 1}) * hf + rows.clamp(0, hf - 1)) * wf + cols.clamp(0, wf - 1);
+  // A view for channels-last maps, one copy otherwise.
+  const torch::Tensor table = feat.permute({0, 2, 3, 1}).reshape({batch * hf * wf, channels});
+  const int64_t m = ids.size(0);
+  return table.index_select(0, flat.reshape({-1}))
+      .view({m, window * window, channels})
+      .mul_(inside.reshape({m, window * window, 1}).to(feat.dtype()));
+}
+
+InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& options)
+    : config_(model.config()), precision_(ResolvePrecision(options.precision)), options_(options) {
+  torch::NoGradGuard no_grad;
+  const torch::ScalarType dtype =
+      precision_ == Precision::kBFloat16 ? torch::kBFloat16 : torch::kFloat32;
+  for (const auto& p : model.parameters()) {
+    if (p.scalar_type() != torch::kFloat32) {
+      throw std::invalid_argument("fast path: the model must hold float32 weights");
+    }
+  }
+  const ModuleMap children = model.named_children();
+  backbone_ =
+      std::make_unique<FusedBackbone>(*FindModule(children, "backbone"), config_.backbone, dtype,
+                                      options.channels_last, options.float32_fine_head);
+  const auto pick = [&](bool bf16) { return bf16 ? dtype : torch::kFloat32; };
+  coarse_ = std::make_unique<FastTransformer>(*FindModule(children, "loftr_coarse"), config_.coarse,
+                                              pick(options.bf16_coarse_transformer));
+  const torch::ScalarType fine_dtype = pick(options.bf16_fine_stage);
+  fine_ = std::make_unique<FastTransformer>(*FindModule(children, "loftr_fine"),
+                                            config_.fine.transformer, fine_dtype);
+  nn::Module& pre = *FindModule(children, "fine_preprocess");
+  const int64_t cf = config_.fine_dim();
+  down_w_ = Transposed(Param(pre, "down_proj.weight"), fine_dtype);
+  down_b_ = Param(pre, "down_proj.bias");
+  const torch::Tensor merge = Param(pre, "merge_feat.weight");
+  merge_win_w_ = Transposed(merge.slice(1, 0, cf), fine_dtype);
+  merge_ctx_w_ = Transposed(merge.slice(1, cf, 2 * cf), fine_dtype);
+  merge_b_ = Param(pre, "merge_feat.bias");
+}
+
+BackboneFeatures InferenceModel::ExtractFeatures(const torch::Tensor& image) const {
+  if (image.dim() != 4 || image.size(1) != 1 || image.size(2) % 8 != 0 || image.size(3) % 8 != 0) {
+    throw std::invalid_argument(
+        "InferenceModel: images must be [B, 1, H, W] with H, W multiples of 8");
+  }
+  return backbone_->Forward(image);
+}
+
+CoarseTokens InferenceModel::TransformCoarse(const torch::Tensor& coarse0,
+                                             const torch::Tensor& coarse1,
+                                             const torch::Tensor& mask0,
+                                             const torch::Tensor& mask1) const {
+  torch::NoGradGuard no_grad;
+  const auto tokens = [&](const torch::Tensor& map) {
+    return AddPositionEncoding(map, config_.position_encoding)
+        .flatten(2)
+        .transpose(1, 2)
+        .contiguous();
+  };
+  const auto flat_mask = [](const torch::Tensor& m) {
+    return m.defined() ? m.flatten(1).to(torch::kBool) : torch::Tensor();
+  };
+  CoarseTokens t;
+  t.grid0 = {coarse0.size(2), coarse0.size(3)};
+  t.grid1 = {coarse1.size(2), coarse1.size(3)};
+  t.mask0 = flat_mask(mask0);
+  t.mask1 = flat_mask(mask1);
+  std::tie(t.f0, t.f1) =
+      coarse_->Forward(tokens(coarse0), tokens(coarse1), t.mask0, t.mask1, t.grid0, t.grid1);
+  return t;
+}
+
+CoarseMatches InferenceModel::MatchCoarse(const CoarseTokens& t) const {
+  return StreamedCoarseMatches(t.f0, t.f1, t.mask0, t.mask1, t.grid0, t.grid1, config_.matching,
+                               options_.matching);
+}
+
+torch::Tensor InferenceModel::FuseWindows(const torch::Tensor& windows,
+                                          const torch::Tensor& coarse) const {
+  // merge_feat([windows, down_proj(coarse)]) with the concatenation split into two products,
+  // the context half once per match instead of once per window token.
+  const torch::Tensor context =
+      Product(Product(coarse, down_w_).add_(down_b_), merge_ctx_w_).add_(merge_b_);
+  return Product(windows, merge_win_w_).add_(context.unsqueeze(1));
+}
+
+void InferenceModel::RefineFine(const torch::Tensor& fine0, const torch::Tensor& fine1,
+                                const CoarseTokens& tokens, const CoarseMatches& matches,
+                                MatchOutput& out) const {
+  torch::NoGradGuard no_grad;
+  constexpr int kStride = ModelConfig::kCoarseStride;
+  constexpr int kWindowStride = ModelConfig::kCoarseStride / ModelConfig::kFineStride;
+  out.coarse = matches;
+  out.mkpts0_c = CellToPixel(matches.i_ids, tokens.grid0, kStride);
+  out.mkpts1_c = CellToPixel(matches.j_ids, tokens.grid1, kStride);
+  out.mkpts0_f = out.mkpts0_c;
+  if (matches.size() == 0) {
+    out.expec_f = torch::zeros({0, 3});
+    out.mkpts1_f = out.mkpts1_c;
+    return;
+  }
+  const int window = config_.fine.window;
+  const torch::Tensor w0 = GatherWindowsUnpadded(fine0, matches.b_ids, matches.i_ids, tokens.grid0,
+                                                 window, kWindowStride);
+  const torch::Tensor w1 = GatherWindowsUnpadded(fine1, matches.b_ids, matches.j_ids, tokens.grid1,
+                                                 window, kWindowStride);
+  const GridSize window_grid{window, window};
+  const auto [t0, t1] =
+      fine_->Forward(FuseWindows(w0, tokens.f0.index({matches.b_ids, matches.i_ids})),
+                     FuseWindows(w1, tokens.f1.index({matches.b_ids, matches.j_ids})), {}, {},
+                     window_grid, window_grid);
+  out.expec_f = FineExpectation(t0, t1);
+  const double radius_px = (window / 2) * ModelConfig::kFineStride;
+  out.mkpts1_f = out.mkpts1_c + out.expec_f.slice(1, 0, 2).to(torch::kFloat32) * radius_px;
+}
+
+MatchOutput InferenceModel::MatchFeatures(const BackboneFeatures& feats0,
+                                          const BackboneFeatures& feats1,
+                                          const torch::Tensor& mask0,
+                                          const torch::Tensor& mask1) const {
+  torch::NoGradGuard no_grad;
+  const CoarseTokens tokens = TransformCoarse(feats0.coarse, feats1.coarse, mask0, mask1);
+  MatchOutput out;
+  RefineFine(feats0.fine, feats1.fine, tokens, MatchCoarse(tokens), out);
+  return out;
+}
+
+}  // namespace loflat

@@ -1,0 +1,147 @@
+// Inference fast path for a trained LoflatModel: the same function as the model's forward (to
+// float32 rounding in float32 mode), computed with BatchNorm folded into the convolutions,
+// channels-last activations, fused projections (q/k/v and the first MLP layer in one product),
+// both images' self-attention in one batch, streamed dual-softmax matching, and optionally bf16
+// products on CPUs with AVX512-BF16.
+//
+// The fast path snapshots the model's weights when it is built: rebuild it after the weights
+// change (training, loading). The trainable LoflatModel and its weights format are untouched.
+#pragma once
+
+#include <torch/torch.h>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "matcher/coarse_matching_streamed.h"
+#include "matcher/loflat_model.h"
+
+namespace loflat {
+
+enum class Precision {
+  kAuto,  // bf16 where the CPU has AVX512-BF16, unless LOFLAT_PRECISION=fp32 says otherwise
+  kFloat32,
+  kBFloat16,  // convolutions and matrix products in bf16 (float32 accumulation); softmaxes,
+              // normalisation and attention reductions stay in float32
+};
+
+// True when this CPU executes AVX512-BF16 instructions (cpuid, checked at run time).
+bool CpuHasAvx512Bf16();
+
+// kAuto -> kBFloat16 or kFloat32 as above; the environment variable LOFLAT_PRECISION (fp32, bf16,
+// auto) overrides kAuto only. Throws std::invalid_argument for kBFloat16 without CPU support.
+Precision ResolvePrecision(Precision requested);
+std::string ToString(Precision precision);
+Precision ParsePrecision(const std::string& text);  // "auto", "fp32", "bf16"
+
+struct InferenceOptions {
+  Precision precision = Precision::kAuto;
+  // Where bf16 applies when `precision` resolves to it. The defaults meet the agreement targets
+  // (>= 95% identical coarse matches, median sub-pixel difference < 0.1 px against float32) on
+  // randomly initialised weights, whose flat similarities are far more fragile than trained
+  // ones: the coarse transformer and the backbone's 1/2-resolution FPN head (which alone makes
+  // the fine map, about a third of the backbone's work) stay in float32. All-bf16 is about
+  // twice as fast per pair and measured by loflat_bench (path bf16all).
+  bool bf16_coarse_transformer = false;
+  bool bf16_fine_stage = true;
+  bool float32_fine_head = true;
+  // The stem (1-channel 7x7 convolution, under 1% of the work) always reads the image in
+  // float32: bf16 cannot hold 8-bit grey levels exactly.
+  bool channels_last = true;  // about 2x faster convolutions with oneDNN on this LibTorch
+  StreamedMatchingOptions matching;
+};
+
+// A convolution with its BatchNorm (eval statistics) folded in:
+// W' = W * g / sqrt(var + eps), b' = beta + (b - mean) * g / sqrt(var + eps), folded in float64.
+struct FoldedConv {
+  torch::Tensor weight, bias;
+  int64_t stride = 1, padding = 0, groups = 1;
+  torch::Tensor operator()(const torch::Tensor& x) const;
+};
+FoldedConv FoldConvBatchNorm(const torch::nn::Conv2dImpl& conv,
+                             const torch::nn::BatchNorm2dImpl* bn, torch::ScalarType dtype,
+                             bool channels_last);
+
+// ResNet-FPN with every BatchNorm folded; outputs float32 (channels-last when so computed).
+class FusedBackbone {
+ public:
+  FusedBackbone(torch::nn::Module& backbone, const BackboneConfig& config, torch::ScalarType dtype,
+                bool channels_last, bool float32_fine_head = false);
+  BackboneFeatures Forward(const torch::Tensor& image) const;
+
+ private:
+  struct Block {
+    FoldedConv conv1, conv2;
+    bool has_downsample = false;
+    FoldedConv downsample;
+  };
+  torch::ScalarType dtype_, fine_head_dtype_;
+  bool channels_last_;
+  FoldedConv stem_;
+  std::vector<std::vector<Block>> stages_;
+  FoldedConv layer3_out_, layer2_out_, layer2_merge_a_, layer2_merge_b_, layer1_out_,
+      layer1_merge_a_, layer1_merge_b_;
+};
+
+// The coarse or fine FeatureTransformer with fused products; tokens stay float32.
+class FastTransformer {
+ public:
+  FastTransformer(torch::nn::Module& transformer, const TransformerConfig& config,
+                  torch::ScalarType dtype);
+  std::pair<torch::Tensor, torch::Tensor> Forward(torch::Tensor f0, torch::Tensor f1,
+                                                  torch::Tensor mask0, torch::Tensor mask1,
+                                                  GridSize grid0, GridSize grid1) const;
+
+ private:
+  struct Layer;
+  torch::Tensor LayerForward(const Layer& layer, const torch::Tensor& x,
+                             const torch::Tensor& source, const torch::Tensor& x_mask,
+                             const torch::Tensor& source_mask, GridSize x_grid,
+                             GridSize source_grid, bool self) const;
+  torch::Tensor Attend(const Layer& layer, const torch::Tensor& q, const torch::Tensor& k,
+                       const torch::Tensor& v, const torch::Tensor& q_mask,
+                       const torch::Tensor& kv_mask, GridSize q_grid, GridSize kv_grid) const;
+
+  TransformerConfig config_;
+  torch::ScalarType dtype_;
+  std::vector<std::shared_ptr<const Layer>> layers_;
+};
+
+// The whole matcher's inference on the fast path.
+class InferenceModel {
+ public:
+  InferenceModel(LoflatModelImpl& model, const InferenceOptions& options = {});
+
+  Precision precision() const { return precision_; }
+  const ModelConfig& config() const { return config_; }
+
+  // As LoflatModelImpl's functions of the same names (no autograd).
+  BackboneFeatures ExtractFeatures(const torch::Tensor& image) const;
+  CoarseTokens TransformCoarse(const torch::Tensor& coarse0, const torch::Tensor& coarse1,
+                               const torch::Tensor& mask0, const torch::Tensor& mask1) const;
+  CoarseMatches MatchCoarse(const CoarseTokens& tokens) const;  // streamed dual softmax
+  void RefineFine(const torch::Tensor& fine0, const torch::Tensor& fine1,
+                  const CoarseTokens& tokens, const CoarseMatches& matches, MatchOutput& out) const;
+  // All stages; out.conf_matrix is left undefined (never materialised).
+  MatchOutput MatchFeatures(const BackboneFeatures& feats0, const BackboneFeatures& feats1,
+                            const torch::Tensor& mask0, const torch::Tensor& mask1) const;
+
+ private:
+  torch::Tensor FuseWindows(const torch::Tensor& windows, const torch::Tensor& coarse) const;
+
+  ModelConfig config_;
+  Precision precision_;
+  InferenceOptions options_;
+  std::unique_ptr<FusedBackbone> backbone_;
+  std::unique_ptr<FastTransformer> coarse_, fine_;
+  torch::Tensor down_w_, down_b_;            // fine_preprocess.down_proj, transposed
+  torch::Tensor merge_win_w_, merge_ctx_w_;  // merge_feat split into window / context halves
+  torch::Tensor merge_b_;
+};
+
+// GatherWindows without padding the whole map: out-of-map taps read a zero row. Same result.
+torch::Tensor GatherWindowsUnpadded(const torch::Tensor& feat, const torch::Tensor& b_ids,
+                                    const torch::Tensor& ids, GridSize coarse_grid, int window,
+                                    int stride);
+
+}  // namespace loflat

@@ -99,7 +99,8 @@ cv::Mat ReadGreyImage(const std::string& path) {
   if (std::filesystem::file_size(path, ec) == 0) {
     throw std::runtime_error("image '" + path + "' is empty (0 bytes)");
   }
-  cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  // Pixels as stored, EXIF orientation ignored: COLMAP measures sizes and keypoints that way.
+  cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION);
   if (image.empty()) throw std::runtime_error("image '" + path + "' cannot be decoded");
   return image;
 }

@@ -1,1 +1,58 @@
-# plugin/: filled by the COLMAP database issue.
+# plugin/: the COLMAP side of the product: the 3.8 database, cameras and image registration,
+# pair selection, keypoint merging, geometric verification and loflat_colmap_match.
+find_package(SQLite3 REQUIRED)
+
+# --- database layer (SQLite + OpenCV, no LibTorch) ---
+add_library(loflat_colmap_db
+  sqlite_statement.cc colmap_database.cc camera_models.cc exif.cc image_registration.cc)
+target_include_directories(loflat_colmap_db PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_colmap_db PUBLIC SQLite::SQLite3 ${OpenCV_LIBS})
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_colmap_db_tests
+    colmap_database_test.cc camera_models_test.cc exif_test.cc image_registration_test.cc)
+  target_link_libraries(loflat_colmap_db_tests PRIVATE loflat_colmap_db GTest::gtest_main)
+  target_compile_definitions(loflat_colmap_db_tests PRIVATE
+                             LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
+  gtest_discover_tests(loflat_colmap_db_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# --- matches to tracks (OpenCV + Eigen, no LibTorch) ---
+add_library(loflat_tracks keypoint_merging.cc pair_selection.cc geometric_verification.cc)
+target_include_directories(loflat_tracks PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_tracks PUBLIC ${OpenCV_LIBS} Eigen3::Eigen)
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_tracks_tests
+    keypoint_merging_test.cc pair_selection_test.cc geometric_verification_test.cc)
+  target_link_libraries(loflat_tracks_tests PRIVATE loflat_tracks GTest::gtest_main)
+  gtest_discover_tests(loflat_tracks_tests)
+endif()
+
+# --- loflat_colmap_match (LibTorch) ---
+# The pipeline itself needs no LibTorch: it sees the matcher through PairMatchSource.
+add_library(loflat_colmap_matching colmap_matching.cc)
+target_link_libraries(loflat_colmap_matching PUBLIC loflat_colmap_db loflat_tracks loflat_common)
+
+add_library(loflat_match_source loflat_match_source.cc)
+target_link_libraries(loflat_match_source PUBLIC loflat_matcher loflat_tracks)
+target_precompile_headers(loflat_match_source REUSE_FROM loflat_matcher)
+
+add_executable(loflat_colmap_match tools/loflat_colmap_match.cc)
+target_link_libraries(loflat_colmap_match PRIVATE loflat_colmap_matching loflat_match_source
+                      loflat_common)
+loflat_link_openblas_first(loflat_colmap_match)
+target_precompile_headers(loflat_colmap_match REUSE_FROM loflat_matcher)
+install(TARGETS loflat_colmap_match RUNTIME DESTINATION bin)
+
+if(LOFLAT_BUILD_TESTS)
+  add_executable(loflat_colmap_matching_tests colmap_matching_test.cc)
+  target_link_libraries(loflat_colmap_matching_tests PRIVATE loflat_colmap_matching
+                        GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(loflat_colmap_matching_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+# Command-line behaviour: bad input named, non-zero exit, existing files untouched.
+if(LOFLAT_BUILD_TESTS)
+  add_test(NAME cli.colmap_match_bad_input
+           COMMAND bash ${PROJECT_SOURCE_DIR}/tests/colmap_match_cli.sh
+                   $<TARGET_FILE:loflat_colmap_match> ${CMAKE_CURRENT_BINARY_DIR}/cli_work)
+endif()

@@ -1,0 +1,259 @@
+#include "plugin/image_registration.h"
+
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <set>
+#include <stdexcept>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "plugin/camera_models.h"
+#include "plugin/exif.h"
+
+namespace loflat {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* const kImageExtensions[] = {".jpg",  ".jpeg", ".png", ".bmp", ".tif",
+                                        ".tiff", ".pgm",  ".ppm", ".pnm", ".webp"};
+
+bool HasImageExtension(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return std::find(std::begin(kImageExtensions), std::end(kImageExtensions), ext) !=
+         std::end(kImageExtensions);
+}
+
+// Width and height from a JPEG's SOF segment, without decoding; nullopt if not found.
+std::optional<ImageSize> JpegHeaderSize(const std::string& path) {
+  const auto length_invalid = [](int hi, int lo) {
+    return hi == EOF || lo == EOF || ((hi << 8) | lo) < 2;
+  };
+  std::ifstream file(path, std::ios::binary);
+  if (file.get() != 0xFF || file.get() != 0xD8) return std::nullopt;
+  for (int segment = 0; segment < 4096; ++segment) {
+    int byte = file.get();
+    if (byte != 0xFF) return std::nullopt;
+    while (byte == 0xFF) byte = file.get();
+    if (byte == EOF || byte == 0xD9 || byte == 0xDA) return std::nullopt;
+    if (byte == 0x01 || (byte >= 0xD0 && byte <= 0xD8)) continue;
+    const int hi = file.get();
+    const int lo = file.get();
+    if (!file || length_invalid(hi, lo)) return std::nullopt;
+    const int length = (hi << 8) | lo;
+    const bool sof = byte >= 0xC0 && byte <= 0xCF && byte != 0xC4 && byte != 0xC8 && byte != 0xCC;
+    if (sof) {
+      unsigned char header[5];
+      if (!file.read(reinterpret_cast<char*>(header), 5)) return std::nullopt;
+      ImageSize size;
+      size.height = (header[1] << 8) | header[2];
+      size.width = (header[3] << 8) | header[4];
+      if (size.width <= 0 || size.height <= 0) return std::nullopt;
+      return size;
+    }
+    file.seekg(length - 2, std::ios::cur);
+  }
+  return std::nullopt;
+}
+
+std::string Quoted(const std::string& s) {
+  return "'" + s + "'";
+}
+
+std::string JoinLimited(const std::vector<std::string>& items, size_t limit) {
+  std::string joined;
+  for (size_t i = 0; i < items.size() && i < limit; ++i) {
+    joined += (i == 0 ? "" : "; ") + items[i];
+  }
+  if (items.size() > limit) joined += "; and " + std::to_string(items.size() - limit) + " more";
+  return joined;
+}
+
+}  // namespace
+
+std::vector<std::string> FindImages(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    throw std::runtime_error("image folder " + Quoted(dir) + " does not exist or is not a folder");
+  }
+  std::vector<std::string> names;
+  const fs::path root(dir);
+  for (fs::recursive_directory_iterator
+           it(root, fs::directory_options::follow_directory_symlink, ec),
+       end;
+       it != end; it.increment(ec)) {
+    if (ec) break;
+    if (it->is_regular_file(ec) && HasImageExtension(it->path())) {
+      names.push_back(it->path().lexically_relative(root).generic_string());
+    }
+  }
+  if (ec) throw std::runtime_error("cannot list image folder " + Quoted(dir) + ": " + ec.message());
+  if (names.empty()) {
+    throw std::runtime_error("image folder " + Quoted(dir) +
+                             " holds no images (jpg jpeg png bmp tif tiff pgm ppm pnm webp)");
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+ImageSize ReadImageSize(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw std::runtime_error("image " + Quoted(path) + " does not exist");
+  if (!fs::is_regular_file(path, ec)) {
+    throw std::runtime_error("image " + Quoted(path) + " is not a regular file");
+  }
+  if (fs::file_size(path, ec) == 0) throw std::runtime_error("image " + Quoted(path) + " is empty");
+  const int no_rotation = cv::IMREAD_IGNORE_ORIENTATION;
+  if (const std::optional<ImageSize> header = JpegHeaderSize(path)) {
+    // A 1/8-scale decode reads the whole entropy-coded stream at a fraction of the cost.
+    const cv::Mat small = cv::imread(path, cv::IMREAD_REDUCED_GRAYSCALE_8 | no_rotation);
+    if (small.empty()) throw std::runtime_error("image " + Quoted(path) + " cannot be decoded");
+    if (small.cols == (header->width + 7) / 8 && small.rows == (header->height + 7) / 8) {
+      return *header;
+    }
+  }
+  const cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE | no_rotation);
+  if (image.empty()) throw std::runtime_error("image " + Quoted(path) + " cannot be decoded");
+  return {image.cols, image.rows};
+}
+
+RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& image_dir,
+                                   const std::vector<std::string>& names,
+                                   const CameraOptions& options) {
+  const CameraModelInfo& model = CameraModelByName(options.model);
+  if (!options.params.empty() && options.params.size() != model.num_params()) {
+    throw std::invalid_argument("camera parameters: model " + model.name + " takes " +
+                                std::to_string(model.num_params()) + " (" + model.ParamsInfo() +
+                                "), got " + std::to_string(options.params.size()));
+  }
+  if (!(options.default_focal_factor > 0)) {
+    throw std::invalid_argument("default focal length factor must be positive");
+  }
+  std::error_code ec;
+  if (!fs::is_directory(image_dir, ec)) {
+    throw std::runtime_error("image folder " + Quoted(image_dir) +
+                             " does not exist or is not a folder");
+  }
+  const fs::path root(image_dir);
+
+  // Images the database already lists are kept, but they must be there to be matched.
+  const std::vector<ImageRow> listed = database.ReadImages();
+  std::set<std::string> listed_names;
+  std::vector<std::string> missing;
+  for (const ImageRow& image : listed) {
+    listed_names.insert(image.name);
+    if (!fs::is_regular_file(root / image.name, ec)) missing.push_back(Quoted(image.name));
+  }
+  if (!missing.empty()) {
+    throw std::runtime_error(std::to_string(missing.size()) + " image(s) listed in database " +
+                             Quoted(database.path()) + " are missing from " + Quoted(image_dir) +
+                             ": " + JoinLimited(missing, 10));
+  }
+
+  // Check every new file before writing anything.
+  struct NewImage {
+    std::string name;
+    ImageSize size;
+    std::string group;  // images of one group share a camera
+  };
+  std::vector<NewImage> new_images;
+  std::vector<std::string> problems;
+  std::set<std::string> seen;
+  for (const std::string& name : names) {
+    if (listed_names.count(name) > 0 || !seen.insert(name).second) continue;
+    const fs::path relative(name);
+    if (name.empty() || relative.is_absolute()) {
+      throw std::invalid_argument("image name " + Quoted(name) + " must be relative to " +
+                                  Quoted(image_dir));
+    }
+    NewImage image;
+    image.name = name;
+    try {
+      image.size = ReadImageSize((root / relative).string());
+    } catch (const std::runtime_error& e) {
+      problems.push_back(e.what());
+      continue;
+    }
+    switch (options.mode) {
+      case CameraOptions::Mode::kPerImage:
+        image.group = name;
+        break;
+      case CameraOptions::Mode::kPerFolder:
+        image.group = relative.parent_path().generic_string();
+        break;
+      case CameraOptions::Mode::kSingle:
+        image.group = "";
+        break;
+    }
+    new_images.push_back(std::move(image));
+  }
+  if (!problems.empty()) {
+    throw std::runtime_error("cannot register " + std::to_string(problems.size()) +
+                             " image(s), nothing was written: " + JoinLimited(problems, 10));
+  }
+
+  // Cameras: one per group, from its first image (as COLMAP's ImageReader); sizes must agree.
+  std::map<std::string, CameraRow> cameras;
+  std::map<std::string, std::string> first_of_group;
+  for (const NewImage& image : new_images) {
+    auto it = cameras.find(image.group);
+    if (it != cameras.end()) {
+      if (it->second.width != image.size.width || it->second.height != image.size.height) {
+        throw std::runtime_error(
+            "images " + Quoted(first_of_group[image.group]) + " (" +
+            std::to_string(it->second.width) + "x" + std::to_string(it->second.height) + ") and " +
+            Quoted(image.name) + " (" + std::to_string(image.size.width) + "x" +
+            std::to_string(image.size.height) +
+            ") cannot share a camera: their sizes differ (use one camera per image)");
+      }
+      continue;
+    }
+    CameraRow camera;
+    camera.model_id = model.id;
+    camera.width = image.size.width;
+    camera.height = image.size.height;
+    if (!options.params.empty()) {
+      camera.params = options.params;
+      camera.prior_focal_length = true;
+    } else {
+      const ExifFocal exif = ReadExifFocal((root / image.name).string());
+      const std::optional<double> focal =
+          FocalPixelsFromExif(exif, image.size.width, image.size.height);
+      camera.prior_focal_length = focal.has_value();
+      const double f =
+          focal.value_or(options.default_focal_factor *
+                         static_cast<double>(std::max(image.size.width, image.size.height)));
+      camera.params = InitialCameraParams(model, f, image.size.width, image.size.height);
+    }
+    cameras.emplace(image.group, camera);
+    first_of_group.emplace(image.group, image.name);
+  }
+
+  RegistrationSummary summary;
+  summary.existing_images = static_cast<int>(listed.size());
+  ColmapDatabase::Transaction transaction = database.BeginTransaction();
+  std::map<std::string, camera_t> camera_ids;
+  for (const NewImage& image : new_images) {
+    auto it = camera_ids.find(image.group);
+    if (it == camera_ids.end()) {
+      it = camera_ids.emplace(image.group, database.AddCamera(cameras.at(image.group))).first;
+      ++summary.added_cameras;
+    }
+    ImageRow row;
+    row.name = image.name;
+    row.camera_id = it->second;
+    database.AddImage(row);
+    ++summary.added_images;
+  }
+  transaction.Commit();
+  return summary;
+}
+
+}  // namespace loflat

@@ -1,0 +1,131 @@
+#include "plugin/loflat_match_source.h"
+
+#include <chrono>
+#include <sstream>
+#include <stdexcept>
+
+#include "matcher/image_preprocess.h"
+#include "matcher/model_loading.h"
+
+namespace loflat {
+
+namespace {
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+int64_t TensorBytes(const torch::Tensor& t) {
+  return t.defined() ? static_cast<int64_t>(t.numel() * t.element_size()) : 0;
+}
+
+}  // namespace
+
+std::vector<float> CoarseGlobalDescriptor(const torch::Tensor& coarse) {
+  torch::NoGradGuard no_grad;
+  // [1, C, H, W] -> [C]
+  const torch::Tensor x = torch::relu(coarse.to(torch::kFloat32)).clamp_min(1e-6);
+  torch::Tensor pooled = x.pow(3).mean({2, 3}).pow(1.0 / 3.0).flatten();
+  pooled = pooled / pooled.norm().clamp_min(1e-12);
+  pooled = pooled.contiguous();
+  return {pooled.data_ptr<float>(), pooled.data_ptr<float>() + pooled.numel()};
+}
+
+LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
+                                     const LoflatSourceOptions& options)
+    : image_paths_(std::move(image_paths)), options_(options) {
+  if (options_.resize_longer_side < kMinModelSide && options_.resize_longer_side > 0) {
+    throw std::invalid_argument("resize must be at least " + std::to_string(kMinModelSide));
+  }
+  LoadedModel loaded = LoadModel(options_.weights, options_.config);
+  weights_description_ =
+      loaded.weights_path.empty() ? "random (no weights found)" : loaded.weights_path;
+  PairMatcherOptions matcher_options;
+  matcher_options.resize_longer_side = options_.resize_longer_side;
+  matcher_options.threshold = options_.threshold;
+  const std::string preset = loaded.model->config().name;
+  matcher_ = std::make_unique<PairMatcher>(loaded.model, matcher_options);
+  std::ostringstream fp;
+  fp << "loflat config=" << preset << " weights=" << weights_description_
+     << " resize=" << options_.resize_longer_side << " threshold=" << options_.threshold
+     << " bidirectional=" << options_.bidirectional;
+  fingerprint_ = fp.str();
+}
+
+void LoflatMatchSource::SetImagePaths(std::vector<std::string> image_paths) {
+  image_paths_ = std::move(image_paths);
+  cache_.clear();
+  lru_.clear();
+  pixel_scale_.clear();
+  cached_bytes_ = 0;
+}
+
+const ImageFeatures& LoflatMatchSource::Features(int index) {
+  if (index < 0 || index >= static_cast<int>(image_paths_.size())) {
+    throw std::out_of_range("image index " + std::to_string(index) + " out of range");
+  }
+  auto found = cache_.find(index);
+  if (found != cache_.end()) {
+    lru_.splice(lru_.begin(), lru_, found->second.position);
+    return found->second.features;
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const cv::Mat image = ReadGreyImage(image_paths_[index]);
+  ImageFeatures features = matcher_->Extract(image, image_paths_[index]);
+  image_seconds_ += SecondsSince(start);
+  ++features_computed_;
+  pixel_scale_[index] = std::max(features.transform.scale_x(), features.transform.scale_y());
+  const int64_t bytes = TensorBytes(features.maps.coarse) + TensorBytes(features.maps.fine);
+  // Keep at least the two images of the current pair, whatever the budget.
+  while (!lru_.empty() && cache_.size() >= 2 && cached_bytes_ + bytes > options_.cache_bytes) {
+    const int victim = lru_.back();
+    lru_.pop_back();
+    cached_bytes_ -= cache_.at(victim).bytes;
+    cache_.erase(victim);
+  }
+  lru_.push_front(index);
+  Entry& entry = cache_[index];
+  entry.features = std::move(features);
+  entry.position = lru_.begin();
+  entry.bytes = bytes;
+  cached_bytes_ += bytes;
+  return entry.features;
+}
+
+double LoflatMatchSource::PixelScale(int index) {
+  const auto found = pixel_scale_.find(index);
+  if (found != pixel_scale_.end()) return found->second;
+  // The resize factor needs only the image size, not the features.
+  const cv::Mat image = ReadGreyImage(image_paths_.at(index));
+  const cv::Size model = ModelInputSize(image.size(), options_.resize_longer_side);
+  const double scale = std::max(static_cast<double>(image.cols) / model.width,
+                                static_cast<double>(image.rows) / model.height);
+  pixel_scale_[index] = scale;
+  return scale;
+}
+
+std::vector<float> LoflatMatchSource::GlobalDescriptor(int index) {
+  return CoarseGlobalDescriptor(Features(index).maps.coarse);
+}
+
+std::vector<PairMatch> LoflatMatchSource::Match(int a, int b) {
+  // Both feature sets must be alive together: fetch b, then a, which cannot evict b (the most
+  // recent entry; eviction stops at two entries).
+  // unordered_map keeps references valid across inserts.
+  const ImageFeatures& fb = Features(b);
+  const ImageFeatures& fa = Features(a);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<PairMatch> out;
+  for (const PointMatch& m : matcher_->Match(fa, fb)) {
+    out.push_back({m.x0, m.y0, m.x1, m.y1, m.confidence});
+  }
+  if (options_.bidirectional) {
+    for (const PointMatch& m : matcher_->Match(fb, fa)) {
+      out.push_back({m.x1, m.y1, m.x0, m.y0, m.confidence});
+    }
+  }
+  pair_seconds_ += SecondsSince(start);
+  return out;
+}
+
+}  // namespace loflat

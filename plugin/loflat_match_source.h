@@ -1,0 +1,71 @@
+// PairMatchSource backed by the LoFLAT matcher: backbone features are computed once per image
+// and kept in a byte-bounded least-recently-used cache, so a pair costs only the transformers and
+// the fine stage while its images' features are cached.
+#pragma once
+
+#include <cstdint>
+#include <list>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "matcher/pair_matcher.h"
+#include "plugin/pair_match_source.h"
+
+namespace loflat {
+
+struct LoflatSourceOptions {
+  std::string weights;                     // empty: the shipped default weights
+  std::string config;                      // empty: the weights' own preset
+  int resize_longer_side = 840;            // matching resolution
+  double threshold = -1.0;                 // coarse threshold; < 0 keeps the model's
+  bool bidirectional = false;              // match (a, b) and (b, a) and take the union
+  int64_t cache_bytes = int64_t{3} << 30;  // backbone features kept in memory
+};
+
+class LoflatMatchSource : public PairMatchSource {
+ public:
+  // `image_paths` are full paths, in the order the indices refer to. Throws if the weights
+  // cannot be loaded.
+  LoflatMatchSource(std::vector<std::string> image_paths, const LoflatSourceOptions& options);
+
+  // Replaces the image list (and forgets cached features), e.g. once the database is read.
+  void SetImagePaths(std::vector<std::string> image_paths);
+
+  std::vector<PairMatch> Match(int a, int b) override;
+  double PixelScale(int index) override;
+  std::vector<float> GlobalDescriptor(int index) override;
+  std::string Fingerprint() const override { return fingerprint_; }
+  double ImageSeconds() const override { return image_seconds_; }
+  double PairSeconds() const override { return pair_seconds_; }
+
+  // Where the weights came from ("random" if none were found) and the preset in use.
+  const std::string& weights_description() const { return weights_description_; }
+  int64_t features_computed() const { return features_computed_; }
+  int64_t cached_bytes() const { return cached_bytes_; }
+
+ private:
+  const ImageFeatures& Features(int index);
+
+  std::vector<std::string> image_paths_;
+  LoflatSourceOptions options_;
+  std::unique_ptr<PairMatcher> matcher_;
+  std::string fingerprint_, weights_description_;
+  // LRU: most recently used at the front.
+  std::list<int> lru_;
+  struct Entry {
+    ImageFeatures features;
+    std::list<int>::iterator position;
+    int64_t bytes = 0;
+  };
+  std::unordered_map<int, Entry> cache_;
+  std::unordered_map<int, double> pixel_scale_;
+  int64_t cached_bytes_ = 0, features_computed_ = 0;
+  double image_seconds_ = 0, pair_seconds_ = 0;
+};
+
+// GeM pooling (p = 3) of ReLU'd coarse backbone features over the valid cells, L2-normalised:
+// a cheap global descriptor whose dot products rank images by shared content.
+std::vector<float> CoarseGlobalDescriptor(const torch::Tensor& coarse);
+
+}  // namespace loflat

@@ -31,7 +31,7 @@ set_source_files_properties(model_loading.cc PROPERTIES
 target_precompile_headers(loflat_matcher PRIVATE <torch/torch.h>)
 
 # Synthetic pairs: OpenCV only, no LibTorch.
-add_library(loflat_synthetic procedural_texture.cc homography_pair.cc)
+add_library(loflat_synthetic procedural_texture.cc homography_pair.cc scene_rendering.cc)
 target_include_directories(loflat_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_synthetic PUBLIC ${OpenCV_LIBS})
 
@@ -45,6 +45,7 @@ loflat_tool(loflat_match loflat_matcher)
 loflat_tool(loflat_bench loflat_matcher)
 loflat_tool(loflat_export_weights loflat_matcher)
 loflat_tool(loflat_synth_pair loflat_synthetic)
+loflat_tool(loflat_render_scene loflat_synthetic)
 foreach(tool loflat_match loflat_bench loflat_export_weights)
   loflat_link_openblas_first(${tool})
   target_precompile_headers(${tool} REUSE_FROM loflat_matcher)
@@ -73,7 +74,7 @@ if(LOFLAT_BUILD_TESTS)
   gtest_discover_tests(loflat_matcher_tests DISCOVERY_TIMEOUT 120
                        PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-  add_executable(loflat_synthetic_tests homography_pair_test.cc)
+  add_executable(loflat_synthetic_tests homography_pair_test.cc scene_rendering_test.cc)
   target_link_libraries(loflat_synthetic_tests PRIVATE loflat_synthetic GTest::gtest
                         GTest::gtest_main)
   gtest_discover_tests(loflat_synthetic_tests)

@@ -56,3 +56,16 @@ if(LOFLAT_BUILD_TESTS)
            COMMAND bash ${PROJECT_SOURCE_DIR}/tests/colmap_match_cli.sh
                    $<TARGET_FILE:loflat_colmap_match> ${CMAKE_CURRENT_BINARY_DIR}/cli_work)
 endif()
+
+# End to end with the shipped weights and the real colmap mapper (skipped without weights).
+# The fountain-P11 run is long: LOFLAT_LONG_TESTS=1 ctest --test-dir build -R mapper.fountain
+if(LOFLAT_BUILD_TESTS)
+  foreach(scene synthetic fountain)
+    add_test(NAME mapper.${scene}_scene_registers_every_image
+             COMMAND bash ${PROJECT_SOURCE_DIR}/tests/colmap_match_mapper.sh ${scene}
+                     ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/mapper_${scene}
+                     ${LOFLAT_SHARED_DIR})
+    set_tests_properties(mapper.${scene}_scene_registers_every_image PROPERTIES
+                         SKIP_RETURN_CODE 77 TIMEOUT 3600)
+  endforeach()
+endif()

@@ -122,9 +122,8 @@ bool WeightedEightPoint(const Points& p1, const Points& p2, const std::vector<do
     }
     AtA += w[i] * row * row.transpose();
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eigen(AtA);
-  if (eigen.info() != Eigen::Success) return false;
-  const Eigen::Matrix<double, 9, 1> f = eigen.eigenvectors().col(0);
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 9, 9>> svd(AtA, Eigen::ComputeFullV);
+  const Eigen::Matrix<double, 9, 1> f = svd.matrixV().col(8);
   Mat3 Fn;
   Fn << f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8];
   Eigen::JacobiSVD<Mat3> rank2(Fn, Eigen::ComputeFullU | Eigen::ComputeFullV);

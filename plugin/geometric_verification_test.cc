@@ -173,8 +173,7 @@ TEST(VerifyTwoView, PureRotationIsPanoramic) {
   const Synthetic s = MakePair(Scene::kRotation, 300, 0.2, 4);
   for (const bool prior : {true, false}) {
     const VerifiedGeometry g = VerifyTwoView(s.a, s.b, Camera(prior), Camera(prior), {});
-    EXPECT_EQ(g.config, kPanoramic)
-        << "config " << g.config << " prior focal " << prior;
+    EXPECT_EQ(g.config, kPanoramic) << "config " << g.config << " prior focal " << prior;
     EXPECT_GT(Score(g, s.inliers).recall, 0.9);
   }
 }

@@ -1,5 +1,6 @@
 #include "plugin/loflat_match_source.h"
 
+#include <algorithm>
 #include <chrono>
 #include <sstream>
 #include <stdexcept>
@@ -90,6 +91,13 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
   entry.bytes = bytes;
   cached_bytes_ += bytes;
   return entry.features;
+}
+
+int LoflatMatchSource::CacheCapacityImages() {
+  if (image_paths_.empty()) return 2;
+  const int64_t bytes = std::max<int64_t>(1, Features(0).maps.coarse.numel() * 4 +
+                                                  Features(0).maps.fine.numel() * 4);
+  return static_cast<int>(std::clamp<int64_t>(options_.cache_bytes / bytes, 2, 1 << 30));
 }
 
 double LoflatMatchSource::PixelScale(int index) {

@@ -36,6 +36,7 @@ class LoflatMatchSource : public PairMatchSource {
   double PixelScale(int index) override;
   std::vector<float> GlobalDescriptor(int index) override;
   std::string Fingerprint() const override { return fingerprint_; }
+  int CacheCapacityImages() override;
   double ImageSeconds() const override { return image_seconds_; }
   double PairSeconds() const override { return pair_seconds_; }
 

@@ -29,6 +29,10 @@ class PairMatchSource {
   // only if this is unchanged.
   virtual std::string Fingerprint() const = 0;
 
+  // How many images' per-image state (features) the source keeps at once; pairs are ordered so
+  // that few images are computed twice.
+  virtual int CacheCapacityImages() { return 1 << 30; }
+
   // Seconds spent so far in per-image work (feature extraction) and per-pair work (matching).
   virtual double ImageSeconds() const = 0;
   virtual double PairSeconds() const = 0;

@@ -28,7 +28,8 @@ int main(int argc, char** argv) {
        OptionSpec{"validation_pairs", "N", "fixed validation pairs (default 48)"},
        OptionSpec{"seed", "N", "data and initialisation seed (default 66)"},
        OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
-       OptionSpec{"bf16", "", "bf16 autocast for the forward pass"}});
+       OptionSpec{"bf16", "", "bf16 autocast for the forward pass"},
+       OptionSpec{"scene_fraction", "F", "share of pairs from synthetic 3D scenes (default 0)"}});
   return loflat::RunTool("loflat_train", cl, [&] {
     cl.Parse(argc, argv);
     if (cl.help_requested()) {
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
     o.validation_pairs = cl.GetInt("validation_pairs", o.validation_pairs, 1, 100000);
     o.seed = static_cast<uint64_t>(cl.GetInt("seed", 66, 0, 2147483647));
     o.bf16 = cl.Has("bf16");
+    o.scene_fraction = cl.GetDouble("scene_fraction", 0.0, 0.0, 1.0);
     loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
     loflat::Train(o);
     return 0;

@@ -16,6 +16,7 @@
 #include "matcher/loflat_model.h"
 #include "matcher/training/homography_dataset.h"
 #include "matcher/training/losses.h"
+#include "matcher/training/scene_dataset.h"
 #include "matcher/training/supervision.h"
 #include "matcher/weights_io.h"
 
@@ -34,8 +35,25 @@ constexpr int64_t kPadMin = 200;
 
 struct Batch {
   torch::Tensor image0, image1;  // [B, 1, H, W]
-  std::vector<HomographyGeometry> geometry;
+  std::vector<std::unique_ptr<PairGeometry>> geometry;
 };
+
+// Where the pairs of a batch come from: homographic pairs, and with probability
+// scene_fraction per element (decided by (seed, element index) alone) synthetic scenes.
+struct DataSources {
+  const HomographyDataset* homography = nullptr;
+  const SceneDataset* scene = nullptr;  // null: homographic pairs only
+  double scene_fraction = 0.0;
+};
+
+// Uniform [0, 1) from (seed, index) by SplitMix64, independent of every other generator.
+double ElementUniform(uint64_t seed, uint64_t index) {
+  uint64_t z = seed * 0x9e3779b97f4a7c15ull + index + 0x632be59bd9b4e019ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  z ^= z >> 31;
+  return static_cast<double>(z >> 11) / 9007199254740992.0;
+}
 
 torch::Tensor ToTensor(const cv::Mat& grey) {
   cv::Mat f;
@@ -43,14 +61,23 @@ torch::Tensor ToTensor(const cv::Mat& grey) {
   return torch::from_blob(f.data, {1, 1, f.rows, f.cols}, torch::kFloat32).clone();
 }
 
-Batch MakeBatch(const HomographyDataset& data, uint64_t seed, uint64_t first, int count) {
+Batch MakeBatch(const DataSources& data, uint64_t seed, uint64_t first, int count) {
   Batch batch;
   std::vector<torch::Tensor> i0, i1;
   for (int b = 0; b < count; ++b) {
-    const HomographySample s = data.Sample(seed, first + b);
+    const uint64_t index = first + b;
+    if (data.scene != nullptr && ElementUniform(seed, index) < data.scene_fraction) {
+      const SceneSample s = data.scene->Sample(seed, index);
+      i0.push_back(ToTensor(s.image0));
+      i1.push_back(ToTensor(s.image1));
+      batch.geometry.push_back(std::make_unique<DepthGeometry>(GeometryOf(s)));
+      continue;
+    }
+    const HomographySample s = data.homography->Sample(seed, index);
     i0.push_back(ToTensor(s.image0));
     i1.push_back(ToTensor(s.image1));
-    batch.geometry.emplace_back(s.H_0to1, s.image0.size(), s.image1.size());
+    batch.geometry.push_back(
+        std::make_unique<HomographyGeometry>(s.H_0to1, s.image0.size(), s.image1.size()));
   }
   batch.image0 = torch::cat(i0);
   batch.image1 = torch::cat(i1);
@@ -59,7 +86,7 @@ Batch MakeBatch(const HomographyDataset& data, uint64_t seed, uint64_t first, in
 
 std::vector<const PairGeometry*> GeometryPointers(const Batch& batch) {
   std::vector<const PairGeometry*> out;
-  for (const auto& g : batch.geometry) out.push_back(&g);
+  for (const auto& g : batch.geometry) out.push_back(g.get());
   return out;
 }
 
@@ -136,7 +163,7 @@ struct Validation {
 
 // Coarse precision/recall (a prediction is correct when its refined image-1 point lies within
 // 3 px of the true one) and the median refined end-point error of matches within 8 px.
-Validation Validate(LoflatModel& model, const HomographyDataset& data, int pairs, int batch_size) {
+Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int batch_size) {
   torch::NoGradGuard no_grad;
   model->eval();
   int64_t correct = 0, predicted = 0, truth = 0;
@@ -150,7 +177,7 @@ Validation Validate(LoflatModel& model, const HomographyDataset& data, int pairs
     for (int64_t m = 0; m < out.coarse.size(); ++m) {
       const int64_t b = out.coarse.b_ids[m].item<int64_t>();
       const torch::Tensor p0 = out.mkpts0_f[m].to(torch::kFloat64).view({1, 2});
-      const torch::Tensor expected = batch.geometry[b].Warp0To1(p0);
+      const torch::Tensor expected = batch.geometry[b]->Warp0To1(p0);
       const double err =
           (expected - out.mkpts1_f[m].to(torch::kFloat64).view({1, 2})).norm().item<double>();
       ++predicted;
@@ -252,6 +279,19 @@ void Train(const TrainerOptions& o) {
   const HomographyDataset validation(o.data_dir, DataSplit::kValidation, data_options);
   std::cerr << "loflat_train: " << train.source_count() << " training and "
             << validation.source_count() << " validation photographs from " << o.data_dir << '\n';
+  // Synthetic scenes only when asked for (they load the photographs a second time).
+  std::unique_ptr<SceneDataset> scene_train, scene_validation;
+  if (o.scene_fraction > 0) {
+    scene_train = std::make_unique<SceneDataset>(o.data_dir, DataSplit::kTrain,
+                                                 DefaultSceneDataOptions(o.size));
+    scene_validation = std::make_unique<SceneDataset>(o.data_dir, DataSplit::kValidation,
+                                                      DefaultSceneDataOptions(o.size));
+    std::cerr << "loflat_train: scene pairs for a fraction " << o.scene_fraction
+              << " of the batch elements\n";
+  }
+  const DataSources train_data{&train, scene_train.get(), o.scene_fraction};
+  const DataSources validation_data{&validation, nullptr, 0.0};
+  const DataSources scene_validation_data{&validation, scene_validation.get(), 1.0};
 
   torch::manual_seed(o.seed);
   LoflatModel model(ModelConfig::Preset(o.config));
@@ -294,7 +334,7 @@ void Train(const TrainerOptions& o) {
       static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
     }
     const Batch batch =
-        MakeBatch(train, o.seed, static_cast<uint64_t>(state.step) * o.batch, o.batch);
+        MakeBatch(train_data, o.seed, static_cast<uint64_t>(state.step) * o.batch, o.batch);
     optimizer.zero_grad();
     const StepLosses losses = ForwardLosses(model, batch, o.bf16);
     losses.total.backward();
@@ -307,10 +347,21 @@ void Train(const TrainerOptions& o) {
     window_seconds += step_seconds;
     ++window_steps;
 
-    Validation v;
+    Validation v, scene_v;
     const bool validate = state.step % o.validate_every == 0 || state.step == last_step;
+    if (validate && scene_validation) {
+      // Kept out of log.csv (whose columns stay those of homography-only runs); model
+      // selection stays on the homographic validation so runs remain comparable.
+      scene_v = Validate(model, scene_validation_data, o.validation_pairs, o.batch);
+      const fs::path scene_log_path = fs::path(o.run_dir) / "scene_val.csv";
+      const bool new_scene_log = !fs::exists(scene_log_path);
+      std::ofstream scene_log(scene_log_path, std::ios::app);
+      if (new_scene_log) scene_log << "step,val_precision,val_recall,val_f1,val_epe_px\n";
+      scene_log << state.step << ',' << scene_v.precision << ',' << scene_v.recall << ','
+                << scene_v.f1 << ',' << scene_v.epe_px << '\n';
+    }
     if (validate) {
-      v = Validate(model, validation, o.validation_pairs, o.batch);
+      v = Validate(model, validation_data, o.validation_pairs, o.batch);
       if (v.f1 > state.best_f1) {
         state.best_f1 = v.f1;
         SaveWeights(*model, (fs::path(o.run_dir) / "best.safetensors").string(),
@@ -340,6 +391,10 @@ void Train(const TrainerOptions& o) {
       if (validate) {
         std::cerr << std::setprecision(3) << " | val P " << v.precision << " R " << v.recall
                   << " F1 " << v.f1 << " EPE " << v.epe_px << " px";
+        if (scene_validation) {
+          std::cerr << " | scene P " << scene_v.precision << " R " << scene_v.recall << " F1 "
+                    << scene_v.f1 << " EPE " << scene_v.epe_px << " px";
+        }
       }
       std::cerr << '\n';
       window_seconds = 0;

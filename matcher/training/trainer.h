@@ -28,6 +28,10 @@ struct TrainerOptions {
   uint64_t seed = 66;
   int log_every = 10;
   bool bf16 = false;  // bf16 autocast for the forward pass
+  // Share of batch elements drawn from synthetic 3D scenes (scene_dataset.h) instead of
+  // homographic pairs, decided per element from (seed, element index); validated separately
+  // into run_dir/scene_val.csv. 0 leaves the data exactly as without scenes.
+  double scene_fraction = 0.0;
 };
 
 // Runs (or resumes, if run_dir/checkpoint exists) until max_steps, max_minutes or SIGINT/SIGTERM,

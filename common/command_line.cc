@@ -9,8 +9,7 @@
 
 namespace loflat {
 
-CommandLine::CommandLine(std::string program, std::string synopsis,
-                         std::vector<OptionSpec> options)
+CommandLine::CommandLine(std::string program, std::string synopsis, std::vector<OptionSpec> options)
     : program_(std::move(program)), synopsis_(std::move(synopsis)), options_(std::move(options)) {}
 
 const OptionSpec* CommandLine::Find(const std::string& name) const {
@@ -47,14 +46,17 @@ void CommandLine::Parse(int argc, const char* const* argv) {
     if (spec->value.empty()) {
       if (has_inline_value) throw UsageError("option --" + name + " takes no value");
     } else if (!has_inline_value) {
-      if (i + 1 >= argc) throw UsageError("option --" + name + " needs a value (" + spec->value + ")");
+      if (i + 1 >= argc)
+        throw UsageError("option --" + name + " needs a value (" + spec->value + ")");
       value = argv[++i];
     }
     values_[spec->name] = value;
   }
 }
 
-bool CommandLine::Has(const std::string& name) const { return values_.count(name) > 0; }
+bool CommandLine::Has(const std::string& name) const {
+  return values_.count(name) > 0;
+}
 
 std::string CommandLine::Get(const std::string& name, const std::string& fallback) const {
   const auto it = values_.find(name);
@@ -95,8 +97,8 @@ std::pair<int, int> CommandLine::GetSize(const std::string& name, std::pair<int,
   if (it == values_.end()) return fallback;
   int w = 0, h = 0;
   char x = 0, rest = 0;
-  if (std::sscanf(it->second.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' ||
-      w < min || h < min || w > max || h > max || w % multiple != 0 || h % multiple != 0) {
+  if (std::sscanf(it->second.c_str(), "%d%c%d%c", &w, &x, &h, &rest) != 3 || x != 'x' || w < min ||
+      h < min || w > max || h > max || w % multiple != 0 || h % multiple != 0) {
     std::ostringstream msg;
     msg << "--" << name << " must be WxH with sides in [" << min << ", " << max << "]";
     if (multiple > 1) msg << ", multiples of " << multiple;

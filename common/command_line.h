@@ -17,8 +17,8 @@ class UsageError : public std::invalid_argument {
 };
 
 struct OptionSpec {
-  std::string name;      // without the leading dashes
-  std::string value;     // placeholder shown in the usage ("N", "PATH"); empty for a flag
+  std::string name;   // without the leading dashes
+  std::string value;  // placeholder shown in the usage ("N", "PATH"); empty for a flag
   std::string help;
   std::vector<std::string> aliases = {};  // other spellings, e.g. "database_path"
 };

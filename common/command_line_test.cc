@@ -19,8 +19,8 @@ void Parse(CommandLine& cl, std::vector<const char*> args) {
 
 TEST(CommandLine, ValuesFlagsAliasesAndPositionals) {
   CommandLine cl = Make();
-  Parse(cl, {"a.png", "--resize", "640", "--ratio=0.5", "--overwrite", "b.png",
-             "--database_path", "x.db"});
+  Parse(cl, {"a.png", "--resize", "640", "--ratio=0.5", "--overwrite", "b.png", "--database_path",
+             "x.db"});
   EXPECT_EQ(cl.positional(), (std::vector<std::string>{"a.png", "b.png"}));
   EXPECT_EQ(cl.GetInt("resize", 0, 0, 1000), 640);
   EXPECT_DOUBLE_EQ(cl.GetDouble("ratio", 0, 0, 1), 0.5);

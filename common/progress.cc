@@ -9,8 +9,8 @@
 
 namespace loflat {
 
-ProgressLine::ProgressLine(std::string label, int64_t total, std::string unit,
-                           std::ostream& out, double log_interval_s)
+ProgressLine::ProgressLine(std::string label, int64_t total, std::string unit, std::ostream& out,
+                           double log_interval_s)
     : label_(std::move(label)),
       unit_(std::move(unit)),
       total_(total),
@@ -60,8 +60,7 @@ void ProgressLine::Update(int64_t done, const std::string& extra, int64_t skippe
   const double since_print = std::chrono::duration<double>(now - last_print_).count();
   if (printed_ && since_print < (terminal_ ? 0.25 : log_interval_s_)) return;
   last_print_ = now;
-  Print(Render(done, skipped, std::chrono::duration<double>(now - start_).count(), extra),
-        false);
+  Print(Render(done, skipped, std::chrono::duration<double>(now - start_).count(), extra), false);
 }
 
 void ProgressLine::Finish(const std::string& extra) {
@@ -69,8 +68,7 @@ void ProgressLine::Finish(const std::string& extra) {
   finished_ = true;
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-  Print(Render(last_done_, last_skipped_, elapsed, extra) + "  (" + FormatDuration(elapsed) +
-            ")",
+  Print(Render(last_done_, last_skipped_, elapsed, extra) + "  (" + FormatDuration(elapsed) + ")",
         true);
 }
 

@@ -122,8 +122,8 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, const std::string
   while (::waitpid(pid, &status, 0) < 0) {
     if (errno != EINTR) throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
   }
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status)
-                                       : (WIFSIGNALED(status) ? 128 + WTERMSIG(status) : -1);
+  result.exit_code =
+      WIFEXITED(status) ? WEXITSTATUS(status) : (WIFSIGNALED(status) ? 128 + WTERMSIG(status) : -1);
   if (log) log << "[exit " << result.exit_code << "]\n";
   return result;
 }

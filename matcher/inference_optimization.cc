@@ -298,35 +298,20 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
     k_scale = torch::ones({1, 1, 1, 1});
     out_scale = static_cast<double>(s);
   }
-  torch::Tensor out;
-  if (b * h <= 64) {
-    // Per head: [K^T V * a | sum_s K * c], so that one product gives numerator and normaliser.
-    const torch::Tensor k4 = k.reshape({b, s, h, dh});
-    const torch::Tensor kv =
-        torch::matmul(k4.permute({0, 2, 3, 1}), v.reshape({b, s, h, dh}).permute({0, 2, 1, 3}));
-    const torch::Tensor k_sum = k4.sum(1).unsqueeze(-1);  // [B, h, dh, 1]
-    const torch::Tensor kv_ext = torch::cat({kv * kv_scale, k_sum * k_scale}, -1);
-    const torch::Tensor o =
-        torch::matmul(q.reshape({b, l, h, dh}).permute({0, 2, 1, 3}), kv_ext);  // [B,h,L,dh+1]
-    out = o.narrow(-1, 0, dh) / (o.narrow(-1, dh, 1) + FocusedLinearAttentionImpl::kEps);
-    out = out.permute({0, 2, 1, 3}).reshape({b, l, c});
-  } else {
-    // Many small batch elements (fine windows): per-head products would be b * h tiny GEMMs, so
-    // compute all heads at once with the block-diagonal part of K^T V and per-head sums of K
-    // as h extra columns: [B, C, C + h], one batched product each way.
-    const torch::Tensor head_of = torch::arange(c).div(dh, "floor");
-    const torch::Tensor block = head_of.unsqueeze(1).eq(head_of.unsqueeze(0)).to(torch::kFloat32);
-    const torch::Tensor indicator =
-        head_of.unsqueeze(1).eq(torch::arange(h).unsqueeze(0)).to(torch::kFloat32);  // [C, h]
-    const torch::Tensor kv = torch::bmm(k.transpose(1, 2), v).mul_(block);           // [B, C, C]
-    const torch::Tensor k_sum = k.sum(1).unsqueeze(-1) * indicator;                  // [B, C, h]
-    const torch::Tensor kv_ext =
-        torch::cat({kv.mul_(kv_scale.view({-1, 1, 1})), k_sum.mul_(k_scale.view({-1, 1, 1}))}, -1);
-    const torch::Tensor o = torch::bmm(q, kv_ext);  // [B, L, C + h]
-    out = (o.narrow(-1, 0, c).reshape({b, l, h, dh}) /
-           (o.narrow(-1, c, h).unsqueeze(-1) + FocusedLinearAttentionImpl::kEps))
-              .reshape({b, l, c});
-  }
+  // Per head: [K^T V * a | sum_s K * c], so that one product gives numerator and normaliser.
+  // One batched product over all B * h heads, also for the fine stage's many 25-token windows:
+  // a block-diagonal [C, C] form for all heads at once costs h times the multiply-adds and was
+  // measured 5x slower there (loflat, 1000 windows: 3202 vs 654 ms).
+  const torch::Tensor k4 = k.reshape({b, s, h, dh});
+  const torch::Tensor kv =
+      torch::matmul(k4.permute({0, 2, 3, 1}), v.reshape({b, s, h, dh}).permute({0, 2, 1, 3}));
+  const torch::Tensor k_sum = k4.sum(1).unsqueeze(-1);  // [B, h, dh, 1]
+  const torch::Tensor kv_ext = torch::cat({kv * kv_scale, k_sum * k_scale}, -1);
+  const torch::Tensor o =
+      torch::matmul(q.reshape({b, l, h, dh}).permute({0, 2, 1, 3}), kv_ext);  // [B,h,L,dh+1]
+  torch::Tensor out =
+      o.narrow(-1, 0, dh) / (o.narrow(-1, dh, 1) + FocusedLinearAttentionImpl::kEps);
+  out = out.permute({0, 2, 1, 3}).reshape({b, l, c});
   if (out_scale != 1.0) out.mul_(out_scale);
   if (!focused) return out;
 

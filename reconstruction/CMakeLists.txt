@@ -73,7 +73,7 @@ add_library(loflat_models
   sim3_alignment.cc
 )
 target_include_directories(loflat_models PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(loflat_models PUBLIC loflat_scene_gt Eigen3::Eigen PRIVATE Ceres::ceres)
+target_link_libraries(loflat_models PUBLIC loflat_scene_gt loflat_camera_models Eigen3::Eigen PRIVATE Ceres::ceres)
 
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_models_tests

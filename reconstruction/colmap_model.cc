@@ -1,5 +1,7 @@
 #include "reconstruction/colmap_model.h"
 
+#include "plugin/camera_models.h"
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cerrno>
@@ -18,29 +20,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CameraModelInfo {
-  int id;
-  const char* name;
-  int num_params;
-};
-
-// COLMAP 3.8 camera model ids, names and parameter counts.
-constexpr CameraModelInfo kCameraModels[] = {
-    {0, "SIMPLE_PINHOLE", 3},
-    {1, "PINHOLE", 4},
-    {2, "SIMPLE_RADIAL", 4},
-    {3, "RADIAL", 5},
-    {4, "OPENCV", 8},
-    {5, "OPENCV_FISHEYE", 8},
-    {6, "FULL_OPENCV", 12},
-    {7, "FOV", 5},
-    {8, "SIMPLE_RADIAL_FISHEYE", 4},
-    {9, "RADIAL_FISHEYE", 5},
-    {10, "THIN_PRISM_FISHEYE", 12},
-};
-
+// The COLMAP 3.8 camera model table lives in plugin/camera_models.h; null for an unknown id.
 const CameraModelInfo* FindModel(int model_id) {
-  for (const CameraModelInfo& info : kCameraModels) {
+  for (const CameraModelInfo& info : CameraModels()) {
     if (info.id == model_id) return &info;
   }
   return nullptr;
@@ -131,10 +113,11 @@ void CheckCamera(const ModelCamera& camera, const std::string& where) {
     throw std::invalid_argument(where + ": camera " + std::to_string(camera.camera_id) +
                                 " has unknown camera model id " + std::to_string(camera.model_id));
   }
-  if (static_cast<int>(camera.params.size()) != info->num_params) {
+  if (static_cast<int>(camera.params.size()) != static_cast<int>(info->num_params())) {
     throw std::invalid_argument(where + ": camera " + std::to_string(camera.camera_id) + " (" +
                                 info->name + ") has " + std::to_string(camera.params.size()) +
-                                " parameters, expected " + std::to_string(info->num_params));
+                                " parameters, expected " +
+                                std::to_string(static_cast<int>(info->num_params())));
   }
 }
 
@@ -155,7 +138,7 @@ std::map<uint32_t, ModelCamera> ReadCamerasBinary(const std::string& path) {
     camera.model_name = info->name;
     camera.width = in.Read<uint64_t>("a camera width");
     camera.height = in.Read<uint64_t>("a camera height");
-    for (int p = 0; p < info->num_params; ++p) {
+    for (int p = 0; p < static_cast<int>(info->num_params()); ++p) {
       camera.params.push_back(in.Read<double>("camera parameters"));
     }
     if (!cameras.emplace(camera.camera_id, camera).second) {
@@ -294,7 +277,7 @@ std::map<uint32_t, ModelCamera> ReadCamerasText(const std::string& path) {
     camera.camera_id = in.Parse<uint32_t>(w[0], "a camera id");
     camera.model_name = w[1];
     const auto* info = [&]() -> const CameraModelInfo* {
-      for (const CameraModelInfo& m : kCameraModels) {
+      for (const CameraModelInfo& m : CameraModels()) {
         if (camera.model_name == m.name) return &m;
       }
       return nullptr;
@@ -303,8 +286,8 @@ std::map<uint32_t, ModelCamera> ReadCamerasText(const std::string& path) {
     camera.model_id = info->id;
     camera.width = in.Parse<uint64_t>(w[2], "a width");
     camera.height = in.Parse<uint64_t>(w[3], "a height");
-    if (static_cast<int>(w.size()) - 4 != info->num_params) {
-      in.Fail(camera.model_name + " needs " + std::to_string(info->num_params) +
+    if (static_cast<int>(w.size()) - 4 != static_cast<int>(info->num_params())) {
+      in.Fail(camera.model_name + " needs " + std::to_string(static_cast<int>(info->num_params())) +
               " parameters, got " + std::to_string(w.size() - 4));
     }
     for (size_t k = 4; k < w.size(); ++k)
@@ -435,7 +418,7 @@ std::string CameraModelName(int model_id) {
 }
 
 int CameraModelId(const std::string& model_name) {
-  for (const CameraModelInfo& info : kCameraModels) {
+  for (const CameraModelInfo& info : CameraModels()) {
     if (model_name == info.name) return info.id;
   }
   throw std::invalid_argument("unknown camera model '" + model_name + "'");
@@ -446,7 +429,7 @@ int CameraModelNumParams(int model_id) {
   if (info == nullptr) {
     throw std::invalid_argument("unknown camera model id " + std::to_string(model_id));
   }
-  return info->num_params;
+  return static_cast<int>(info->num_params());
 }
 
 bool CanProjectWithCameraModel(int model_id) {

@@ -11,6 +11,7 @@ add_library(loflat_matcher
   flops.cc
   image_preprocess.cc
   inference_optimization.cc
+  linear_attention_kernel.cc
   loflat_model.cc
   match_visualization.cc
   model_config.cc
@@ -60,6 +61,7 @@ if(LOFLAT_BUILD_TESTS)
     fine_matching_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc
+    linear_attention_kernel_test.cc
     loflat_model_test.cc
     model_config_test.cc
     position_encoding_test.cc

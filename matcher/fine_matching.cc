@@ -10,8 +10,10 @@ torch::Tensor FineExpectation(const torch::Tensor& feat0, const torch::Tensor& f
   if (m == 0) return torch::zeros({0, 3}, feat0.options());
 
   const torch::Tensor centre = feat0.select(1, tokens / 2);  // [M, C]
-  const torch::Tensor sim = torch::einsum("mc,mrc->mr", {centre, feat1}) /
-                            std::sqrt(static_cast<double>(channels));
+  // A broadcast product and sum: as an einsum this is a bmm of M 1 x C x w*w products, which
+  // LibTorch's CPU bmm runs one by one (measured 170 ms for 1000 windows, this takes ~5 ms).
+  const torch::Tensor sim =
+      (feat1 * centre.unsqueeze(1)).sum(2) / std::sqrt(static_cast<double>(channels));
   const torch::Tensor heat = torch::softmax(sim, 1);  // [M, w*w], row-major (row = y)
 
   const torch::Tensor axis = torch::linspace(-1.0, 1.0, window, feat0.options());

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "matcher/fine_matching.h"
+#include "matcher/linear_attention_kernel.h"
 #include "matcher/position_encoding.h"
 
 namespace loflat {
@@ -274,7 +275,7 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
                                       const torch::Tensor& q_mask, const torch::Tensor& kv_mask,
                                       GridSize q_grid, GridSize kv_grid) const {
   const int64_t b = q_in.size(0), l = q_in.size(1), s = k_in.size(1), c = q_in.size(2);
-  const int64_t h = config_.nhead, dh = c / h;
+  const int64_t h = config_.nhead;
   const bool focused = config_.attention == AttentionType::kFocused;
   torch::Tensor q, k;
   const torch::Tensor v = ApplyMask(v_in, kv_mask);
@@ -283,10 +284,8 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
   if (focused) {
     const double p = config_.focusing_factor;
     constexpr double kKernelEps = FocusedLinearAttentionImpl::kKernelEps;
-    q = ApplyMask(FocusingFunction((torch::relu(q_in) + kKernelEps) / layer.kernel_scale, p),
-                  q_mask);
-    k = ApplyMask(FocusingFunction((torch::relu(k_in) + kKernelEps) / layer.kernel_scale, p),
-                  kv_mask);
+    q = FusedFocusedFeatureMap(q_in, layer.kernel_scale, p, kKernelEps, q_mask);
+    k = FusedFocusedFeatureMap(k_in, layer.kernel_scale, p, kKernelEps, kv_mask);
     const torch::Tensor count =
         kv_mask.defined() ? kv_mask.sum(1).clamp_min(1).to(torch::kFloat32).view({-1, 1, 1, 1})
                           : torch::full({b, 1, 1, 1}, static_cast<double>(s));
@@ -298,21 +297,13 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
     k_scale = torch::ones({1, 1, 1, 1});
     out_scale = static_cast<double>(s);
   }
-  // Per head: [K^T V * a | sum_s K * c], so that one product gives numerator and normaliser.
-  // One batched product over all B * h heads, also for the fine stage's many 25-token windows:
-  // a block-diagonal [C, C] form for all heads at once costs h times the multiply-adds and was
-  // measured 5x slower there (loflat, 1000 windows: 3202 vs 654 ms).
-  const torch::Tensor k4 = k.reshape({b, s, h, dh});
-  const torch::Tensor kv =
-      torch::matmul(k4.permute({0, 2, 3, 1}), v.reshape({b, s, h, dh}).permute({0, 2, 1, 3}));
-  const torch::Tensor k_sum = k4.sum(1).unsqueeze(-1);  // [B, h, dh, 1]
-  const torch::Tensor kv_ext = torch::cat({kv * kv_scale, k_sum * k_scale}, -1);
-  const torch::Tensor o =
-      torch::matmul(q.reshape({b, l, h, dh}).permute({0, 2, 1, 3}), kv_ext);  // [B,h,L,dh+1]
-  torch::Tensor out =
-      o.narrow(-1, 0, dh) / (o.narrow(-1, dh, 1) + FocusedLinearAttentionImpl::kEps);
-  out = out.permute({0, 2, 1, 3}).reshape({b, l, c});
-  if (out_scale != 1.0) out.mul_(out_scale);
+  // Per head, fused (no [B, h, dh, dh] products through bmm, see linear_attention_kernel.h).
+  LinearAttentionScales scales;
+  scales.kv_scale = kv_scale.expand({b, 1, 1, 1}).reshape({b});
+  scales.k_scale = k_scale.expand({b, 1, 1, 1}).reshape({b});
+  scales.out_scale = out_scale;
+  scales.eps = FocusedLinearAttentionImpl::kEps;
+  torch::Tensor out = FusedLinearAttention(q, k, v, h, scales).to(q_in.scalar_type());
   if (!focused) return out;
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the

@@ -1,0 +1,203 @@
+#include "matcher/linear_attention_kernel.h"
+
+#include <ATen/Parallel.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace loflat {
+namespace {
+
+[[noreturn]] void Fail(const std::string& what) {
+  throw std::invalid_argument(what);
+}
+
+// Float32 with a contiguous channel dimension; a copy only when that does not already hold.
+torch::Tensor Float32Rows(const torch::Tensor& x) {
+  torch::Tensor y = x.to(torch::kFloat32);
+  if (y.stride(2) != 1) y = y.contiguous();
+  return y;
+}
+
+void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                 int64_t heads, const LinearAttentionScales& scales) {
+  const std::string name = "FusedLinearAttention: ";
+  if (q.dim() != 3 || k.dim() != 3 || v.dim() != 3) Fail(name + "q, k and v must be [B, N, C]");
+  if (k.sizes() != v.sizes()) Fail(name + "k and v differ in shape");
+  if (q.size(0) != k.size(0) || q.size(2) != k.size(2))
+    Fail(name + "q and k differ in batch or channels");
+  if (heads <= 0 || q.size(2) % heads != 0) Fail(name + "channels not divisible by the heads");
+  const int64_t b = q.size(0);
+  if (scales.kv_scale.numel() != b || scales.k_scale.numel() != b)
+    Fail(name + "kv_scale and k_scale need one value per batch element");
+}
+
+// The inner loops, compiled also for AVX2+FMA and picked at load time (the build's baseline is
+// plain x86-64, whose SSE2 code ran these at about 3 GFLOP/s).
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define LOFLAT_MULTIVERSION __attribute__((target_clones("arch=haswell", "default")))
+#else
+#define LOFLAT_MULTIVERSION
+#endif
+
+// kv[i][j] += sum_t k_t[i] v_t[j], ksum[i] += sum_t k_t[i] over s tokens.
+LOFLAT_MULTIVERSION void AccumulateKv(const float* k, int64_t k_stride, const float* v,
+                                      int64_t v_stride, int64_t s, int64_t dh, float* kv,
+                                      float* ksum) {
+  for (int64_t t = 0; t < s; ++t) {
+    const float* kt = k + t * k_stride;
+    const float* vt = v + t * v_stride;
+    for (int64_t i = 0; i < dh; ++i) {
+      const float ki = kt[i];
+      ksum[i] += ki;
+      float* row = kv + i * dh;
+      for (int64_t j = 0; j < dh; ++j) row[j] += ki * vt[j];
+    }
+  }
+}
+
+// out_t = out_scale * (q_t kv) / (q_t . ksum + eps) over l tokens; num holds dh floats.
+LOFLAT_MULTIVERSION void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh,
+                                 const float* kv, const float* ksum, float out_scale, float eps,
+                                 float* out, int64_t out_stride, float* num) {
+  for (int64_t t = 0; t < l; ++t) {
+    const float* qt = q + t * q_stride;
+    for (int64_t j = 0; j < dh; ++j) num[j] = 0.0f;
+    float den = 0.0f;
+    for (int64_t i = 0; i < dh; ++i) {
+      const float qi = qt[i];
+      den += qi * ksum[i];
+      const float* row = kv + i * dh;
+      for (int64_t j = 0; j < dh; ++j) num[j] += qi * row[j];
+    }
+    const float f = out_scale / (den + eps);
+    float* ot = out + t * out_stride;
+    for (int64_t j = 0; j < dh; ++j) ot[j] = num[j] * f;
+  }
+}
+
+// phi_p of one token (see the header); powers 2 and 3 spelt out, std::pow otherwise.
+LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, int64_t c,
+                                      float kernel_eps, float p, float* out) {
+  float norm2 = 0.0f, peak = 0.0f;
+  for (int64_t j = 0; j < c; ++j) {
+    const float y = (std::max(x[j], 0.0f) + kernel_eps) * inv_scale[j];
+    out[j] = y;
+    norm2 += y * y;
+    peak = std::max(peak, y);
+  }
+  const float inv_peak = 1.0f / peak;
+  float pnorm2 = 0.0f;
+  if (p == 3.0f) {
+    for (int64_t j = 0; j < c; ++j) {
+      const float r = out[j] * inv_peak;
+      out[j] = r * r * r;
+      pnorm2 += out[j] * out[j];
+    }
+  } else if (p == 2.0f) {
+    for (int64_t j = 0; j < c; ++j) {
+      const float r = out[j] * inv_peak;
+      out[j] = r * r;
+      pnorm2 += out[j] * out[j];
+    }
+  } else {
+    for (int64_t j = 0; j < c; ++j) {
+      out[j] = std::pow(out[j] * inv_peak, p);
+      pnorm2 += out[j] * out[j];
+    }
+  }
+  const float f = std::sqrt(norm2) / std::sqrt(pnorm2);
+  for (int64_t j = 0; j < c; ++j) out[j] *= f;
+}
+
+}  // namespace
+
+torch::Tensor FusedLinearAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
+                                   const torch::Tensor& v_in, int64_t heads,
+                                   const LinearAttentionScales& scales) {
+  CheckShapes(q_in, k_in, v_in, heads, scales);
+  const torch::Tensor q = Float32Rows(q_in), k = Float32Rows(k_in), v = Float32Rows(v_in);
+  const torch::Tensor kv_scale = scales.kv_scale.to(torch::kFloat32).contiguous().view({-1});
+  const torch::Tensor k_scale = scales.k_scale.to(torch::kFloat32).contiguous().view({-1});
+  const int64_t batch = q.size(0), l = q.size(1), s = k.size(1), c = q.size(2);
+  const int64_t dh = c / heads;
+  torch::Tensor out =
+      torch::empty({batch, l, c}, q.options().memory_format(at::MemoryFormat::Contiguous));
+
+  const float* qp = q.data_ptr<float>();
+  const float* kp = k.data_ptr<float>();
+  const float* vp = v.data_ptr<float>();
+  const int64_t qb_stride = q.stride(0), qt_stride = q.stride(1);
+  const int64_t kb_stride = k.stride(0), kt_stride = k.stride(1);
+  const int64_t vb_stride = v.stride(0), vt_stride = v.stride(1);
+  const float* kvs = kv_scale.data_ptr<float>();
+  const float* kss = k_scale.data_ptr<float>();
+  float* op = out.data_ptr<float>();
+  const auto out_scale = static_cast<float>(scales.out_scale);
+  const auto eps = static_cast<float>(scales.eps);
+
+  // One task per (batch element, head): enough tasks for the cores even with two coarse maps,
+  // and each task's K V (head_dim^2 floats) stays in L1.
+  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * dh * dh));
+  at::parallel_for(0, batch * heads, grain, [&](int64_t begin, int64_t end) {
+    std::vector<float> kv(static_cast<size_t>(dh * dh)), ksum(static_cast<size_t>(dh)),
+        num(static_cast<size_t>(dh));
+    for (int64_t task = begin; task < end; ++task) {
+      const int64_t b = task / heads, h = task % heads;
+      std::fill(kv.begin(), kv.end(), 0.0f);
+      std::fill(ksum.begin(), ksum.end(), 0.0f);
+      AccumulateKv(kp + b * kb_stride + h * dh, kt_stride, vp + b * vb_stride + h * dh, vt_stride,
+                   s, dh, kv.data(), ksum.data());
+      const float a = kvs[b], ks = kss[b];
+      for (float& x : kv) x *= a;
+      for (float& x : ksum) x *= ks;
+      ApplyKv(qp + b * qb_stride + h * dh, qt_stride, l, dh, kv.data(), ksum.data(), out_scale, eps,
+              op + b * l * c + h * dh, c, num.data());
+    }
+  });
+  return out.to(q_in.scalar_type());
+}
+
+torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x_in, const torch::Tensor& scale_in,
+                                     double p, double kernel_eps, const torch::Tensor& mask_in) {
+  const std::string name = "FusedFocusedFeatureMap: ";
+  if (x_in.dim() != 3) Fail(name + "x must be [B, N, C]");
+  const int64_t batch = x_in.size(0), n = x_in.size(1), c = x_in.size(2);
+  if (scale_in.numel() != c) Fail(name + "scale needs one value per channel");
+  if (p < 1.0) Fail(name + "p must be >= 1");
+  if (mask_in.defined() && (mask_in.dim() != 2 || mask_in.size(0) != batch || mask_in.size(1) != n))
+    Fail(name + "mask must be [B, N]");
+  const torch::Tensor x = Float32Rows(x_in);
+  const torch::Tensor inv_scale = (1.0 / scale_in.to(torch::kFloat32)).contiguous().view({-1});
+  const torch::Tensor mask =
+      mask_in.defined() ? mask_in.to(torch::kBool).contiguous() : torch::Tensor();
+  torch::Tensor out =
+      torch::empty({batch, n, c}, x.options().memory_format(at::MemoryFormat::Contiguous));
+
+  const float* xp = x.data_ptr<float>();
+  const int64_t xb_stride = x.stride(0), xt_stride = x.stride(1);
+  const float* is = inv_scale.data_ptr<float>();
+  const bool* mp = mask.defined() ? mask.data_ptr<bool>() : nullptr;
+  float* op = out.data_ptr<float>();
+  const auto keps = static_cast<float>(kernel_eps);
+  const auto pf = static_cast<float>(p);
+
+  const int64_t grain = std::max<int64_t>(1, 16384 / std::max<int64_t>(1, c));
+  at::parallel_for(0, batch * n, grain, [&](int64_t begin, int64_t end) {
+    for (int64_t token = begin; token < end; ++token) {
+      float* ot = op + token * c;
+      if (mp != nullptr && !mp[token]) {
+        std::fill(ot, ot + c, 0.0f);
+        continue;
+      }
+      const int64_t b = token / n, t = token % n;
+      FocusedToken(xp + b * xb_stride + t * xt_stride, is, c, keps, pf, ot);
+    }
+  });
+  return out;
+}
+
+}  // namespace loflat

@@ -1,0 +1,42 @@
+// Fused CPU kernels for the linear attention of the inference fast path.
+//
+// FusedLinearAttention: per head,
+//   out[b, l] = out_scale * (q_l K V) / (q_l . k_sum + eps),
+//   K V = kv_scale[b] * sum_s k_s^T v_s,  k_sum = k_scale[b] * sum_s k_s.
+// The 1/2-resolution fine stage runs it on about a thousand 25-token windows: as batched matrix
+// products LibTorch's CPU bmm loops over 8000 tiny gemms (measured 1.6 s of a 2.6 s fine stage,
+// mostly dispatch) while the whole computation is a few hundred MFLOP.
+//
+// FusedFocusedFeatureMap: phi_p of focused linear attention in one pass per token,
+//   y = (relu(x) + kernel_eps) / scale,  phi = ||y|| / ||y^p|| * y^p,
+// instead of ten element-wise passes over [B, N, C] (the coarse transformer is memory-bound on
+// these at 2 cores). Computed as (y / max y)^p like the trainable model, which avoids overflow.
+//
+// Inputs may be strided views (e.g. slices of a fused q/k/v product) as long as the channel
+// dimension is contiguous; other dtypes are computed in float32.
+#pragma once
+
+#include <torch/torch.h>
+
+namespace loflat {
+
+struct LinearAttentionScales {
+  torch::Tensor kv_scale;  // [B] float32: scale of K^T V (e.g. 1 / valid key count)
+  torch::Tensor k_scale;   // [B] float32: scale of the key sum
+  double out_scale = 1.0;
+  double eps = 1e-6;
+};
+
+// q [B, L, C], k and v [B, S, C] with C = heads * head_dim (channel = head * head_dim + j).
+// Masked tokens must already be zero (they then contribute nothing). Returns a contiguous
+// [B, L, C] tensor in q's dtype. Throws std::invalid_argument for inconsistent shapes.
+torch::Tensor FusedLinearAttention(const torch::Tensor& q, const torch::Tensor& k,
+                                   const torch::Tensor& v, int64_t heads,
+                                   const LinearAttentionScales& scales);
+
+// x [B, N, C], scale [C] (or any shape with C elements; positive), p >= 1; mask [B, N] bool
+// (true = valid) or undefined: invalid tokens come out zero. Returns contiguous float32.
+torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x, const torch::Tensor& scale, double p,
+                                     double kernel_eps, const torch::Tensor& mask = {});
+
+}  // namespace loflat

@@ -1,0 +1,165 @@
+#include "matcher/linear_attention_kernel.h"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+
+#include "matcher/attention.h"
+
+namespace loflat {
+namespace {
+
+// Independent O(L S) reference in float64: out_l = out_scale * sum_s (q_l . k_s) a v_s /
+// (sum_s (q_l . k_s) c + eps), per head, i.e. attention weights formed explicitly.
+torch::Tensor Reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                        int64_t heads, const LinearAttentionScales& sc) {
+  const int64_t b = q.size(0), l = q.size(1), s = k.size(1), c = q.size(2), dh = c / heads;
+  const auto q4 = q.to(torch::kFloat64).view({b, l, heads, dh}).permute({0, 2, 1, 3});
+  const auto k4 = k.to(torch::kFloat64).view({b, s, heads, dh}).permute({0, 2, 1, 3});
+  const auto v4 = v.to(torch::kFloat64).view({b, s, heads, dh}).permute({0, 2, 1, 3});
+  const auto a = sc.kv_scale.to(torch::kFloat64).view({b, 1, 1, 1});
+  const auto cs = sc.k_scale.to(torch::kFloat64).view({b, 1, 1, 1});
+  const auto weights = torch::matmul(q4, k4.transpose(-1, -2));  // [B, h, L, S]
+  const auto num = torch::matmul(weights * a, v4);
+  const auto den = (weights * cs).sum(-1, true) + sc.eps;
+  return (num / den * sc.out_scale).permute({0, 2, 1, 3}).reshape({b, l, c});
+}
+
+LinearAttentionScales Scales(int64_t b, double a, double c, double out_scale) {
+  LinearAttentionScales sc;
+  sc.kv_scale = torch::full({b}, a);
+  sc.k_scale = torch::full({b}, c);
+  sc.out_scale = out_scale;
+  return sc;
+}
+
+TEST(FusedLinearAttentionTest, MatchesExplicitAttentionOnWindows) {
+  torch::manual_seed(3);
+  // Fine-stage shape: many 25-token windows, 8 heads of 8 channels; positive features as after
+  // the kernel function.
+  const auto q = torch::rand({300, 25, 64}), k = torch::rand({300, 25, 64});
+  const auto v = torch::randn({300, 25, 64});
+  const auto sc = Scales(300, 1.0 / 25, 1.0 / 25, 1.0);
+  const auto out = FusedLinearAttention(q, k, v, 8, sc);
+  EXPECT_EQ(out.sizes(), q.sizes());
+  EXPECT_LT((out.to(torch::kFloat64) - Reference(q, k, v, 8, sc)).abs().max().item<double>(), 1e-5);
+}
+
+TEST(FusedLinearAttentionTest, MatchesWithDifferentLengthsScalesAndOddHeadDim) {
+  torch::manual_seed(4);
+  const auto q = torch::rand({3, 37, 30}), k = torch::rand({3, 50, 30});
+  const auto v = torch::randn({3, 50, 30});
+  LinearAttentionScales sc;
+  sc.kv_scale = torch::tensor({0.1, 0.02, 1.0}, torch::kFloat32);
+  sc.k_scale = torch::tensor({1.0, 0.5, 0.25}, torch::kFloat32);
+  sc.out_scale = 50.0;
+  for (const int64_t heads : {1, 2, 5}) {
+    const auto out = FusedLinearAttention(q, k, v, heads, sc);
+    const auto ref = Reference(q, k, v, heads, sc);
+    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+              1e-4 * ref.abs().max().item<double>())
+        << heads << " heads";
+  }
+}
+
+TEST(FusedLinearAttentionTest, ZeroedKeysContributeNothing) {
+  torch::manual_seed(5);
+  const auto q = torch::rand({2, 16, 32});
+  auto k = torch::rand({2, 20, 32});
+  auto v = torch::randn({2, 20, 32});
+  // Masking the last 8 keys (zeroed k and v) equals dropping them.
+  k.narrow(1, 12, 8).zero_();
+  v.narrow(1, 12, 8).zero_();
+  const auto sc = Scales(2, 1.0 / 12, 1.0 / 12, 1.0);
+  const auto masked = FusedLinearAttention(q, k, v, 4, sc);
+  const auto dropped = FusedLinearAttention(q, k.narrow(1, 0, 12), v.narrow(1, 0, 12), 4, sc);
+  EXPECT_LT((masked - dropped).abs().max().item<float>(), 1e-6);
+}
+
+TEST(FusedLinearAttentionTest, KeepsTheInputDtype) {
+  torch::manual_seed(6);
+  const auto q = torch::rand({4, 25, 16}), k = torch::rand({4, 25, 16});
+  const auto v = torch::randn({4, 25, 16});
+  const auto sc = Scales(4, 0.04, 0.04, 1.0);
+  const auto out = FusedLinearAttention(q.to(torch::kBFloat16), k.to(torch::kBFloat16),
+                                        v.to(torch::kBFloat16), 2, sc);
+  EXPECT_EQ(out.scalar_type(), torch::kBFloat16);
+  EXPECT_LT(
+      (out.to(torch::kFloat32) - FusedLinearAttention(q, k, v, 2, sc)).abs().max().item<float>(),
+      0.05);
+}
+
+TEST(FusedLinearAttentionTest, RefusesInconsistentShapes) {
+  const auto q = torch::rand({2, 5, 8}), k = torch::rand({2, 6, 8});
+  EXPECT_THROW(FusedLinearAttention(q, k, torch::rand({2, 7, 8}), 2, Scales(2, 1, 1, 1)),
+               std::invalid_argument);
+  EXPECT_THROW(FusedLinearAttention(q, k, k, 3, Scales(2, 1, 1, 1)), std::invalid_argument);
+  EXPECT_THROW(FusedLinearAttention(q, k, k, 2, Scales(3, 1, 1, 1)), std::invalid_argument);
+  EXPECT_THROW(FusedLinearAttention(q, torch::rand({3, 6, 8}), torch::rand({3, 6, 8}), 2,
+                                    Scales(2, 1, 1, 1)),
+               std::invalid_argument);
+}
+
+TEST(FusedLinearAttentionTest, ReadsStridedSlicesOfAFusedProduct) {
+  torch::manual_seed(7);
+  // q, k, v as narrow()s of one [B, N, 3C] product: no copies, same result as contiguous ones.
+  const auto p = torch::rand({2, 40, 96});
+  const auto q = p.narrow(2, 0, 32), k = p.narrow(2, 32, 32), v = p.narrow(2, 64, 32);
+  const auto sc = Scales(2, 1.0 / 40, 1.0 / 40, 1.0);
+  const auto out = FusedLinearAttention(q, k, v, 4, sc);
+  const auto ref = FusedLinearAttention(q.contiguous(), k.contiguous(), v.contiguous(), 4, sc);
+  EXPECT_TRUE(out.is_contiguous());
+  EXPECT_EQ((out - ref).abs().max().item<float>(), 0.0f);
+  EXPECT_LT((out.to(torch::kFloat64) - Reference(q, k, v, 4, sc)).abs().max().item<double>(), 1e-5);
+}
+
+// The trainable model's feature map, op by op: relu, + eps, / scale, then FocusingFunction.
+torch::Tensor ReferenceFeatureMap(const torch::Tensor& x, const torch::Tensor& scale, double p,
+                                  const torch::Tensor& mask) {
+  const auto y = FocusingFunction(
+      (torch::relu(x.to(torch::kFloat64)) + FocusedLinearAttentionImpl::kKernelEps) /
+          scale.to(torch::kFloat64).view({1, 1, -1}),
+      p);
+  return mask.defined() ? y * mask.unsqueeze(-1).to(torch::kFloat64) : y;
+}
+
+TEST(FusedFocusedFeatureMapTest, EqualsTheTrainableFeatureMap) {
+  torch::manual_seed(8);
+  const auto x = torch::randn({3, 50, 64});
+  const auto scale = torch::rand({64}) + 0.3;
+  const auto mask = torch::rand({3, 50}) > 0.3;
+  for (const double p : {3.0, 2.0, 2.5, 1.0}) {
+    for (const bool masked : {false, true}) {
+      const torch::Tensor m = masked ? mask : torch::Tensor();
+      const auto out =
+          FusedFocusedFeatureMap(x, scale, p, FocusedLinearAttentionImpl::kKernelEps, m);
+      const auto ref = ReferenceFeatureMap(x, scale, p, m);
+      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                1e-5 * ref.abs().max().item<double>())
+          << "p " << p << (masked ? " masked" : "");
+    }
+  }
+  // Invalid tokens are exactly zero.
+  const auto out = FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, mask);
+  EXPECT_EQ((out * (~mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
+}
+
+TEST(FusedFocusedFeatureMapTest, ReadsStridedInputAndRefusesBadArguments) {
+  torch::manual_seed(9);
+  const auto p = torch::randn({2, 30, 48});
+  const auto x = p.narrow(2, 16, 16);
+  const auto scale = torch::full({16}, 0.7);
+  EXPECT_LT((FusedFocusedFeatureMap(x, scale, 3.0, 1e-6) -
+             FusedFocusedFeatureMap(x.contiguous(), scale, 3.0, 1e-6))
+                .abs()
+                .max()
+                .item<float>(),
+            1e-7);
+  EXPECT_THROW(FusedFocusedFeatureMap(x, torch::ones({15}), 3.0, 1e-6), std::invalid_argument);
+  EXPECT_THROW(FusedFocusedFeatureMap(x, scale, 0.5, 1e-6), std::invalid_argument);
+  EXPECT_THROW(FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, torch::ones({2, 29}, torch::kBool)),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace loflat

@@ -1,17 +1,21 @@
 # reconstruction/: ground-truth scenes, two-view geometry, the SIFT reference matcher and the
 # pair benchmarks (loflat_eval_pairs).
 add_library(loflat_reconstruction
+  megadepth_pairs.cc
   pair_benchmark.cc
   pose_estimation.cc
   sift_matcher.cc
 )
 target_include_directories(loflat_reconstruction PUBLIC ${PROJECT_SOURCE_DIR})
+# loflat_pose_refinement (Ceres) is a separate torch-free library; what links this one links
+# OpenBLAS first.
 target_link_libraries(loflat_reconstruction PUBLIC loflat_matcher loflat_scene_gt ${OpenCV_LIBS}
-                      Eigen3::Eigen)
+                      Eigen3::Eigen PRIVATE loflat_pose_refinement)
 target_precompile_headers(loflat_reconstruction REUSE_FROM loflat_matcher)
 
 add_executable(loflat_eval_pairs tools/loflat_eval_pairs.cc)
-target_link_libraries(loflat_eval_pairs PRIVATE loflat_reconstruction loflat_common)
+target_link_libraries(loflat_eval_pairs PRIVATE loflat_reconstruction loflat_pose_refinement
+                      loflat_common)
 loflat_link_openblas_first(loflat_eval_pairs)
 target_precompile_headers(loflat_eval_pairs REUSE_FROM loflat_matcher)
 install(TARGETS loflat_eval_pairs RUNTIME DESTINATION bin)
@@ -19,6 +23,7 @@ install(TARGETS loflat_eval_pairs RUNTIME DESTINATION bin)
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_reconstruction_tests
     feature_cache_test.cc
+    megadepth_pairs_test.cc
     pair_benchmark_test.cc
     pose_estimation_test.cc
     pose_metrics_test.cc
@@ -44,7 +49,8 @@ if(LOFLAT_BUILD_TESTS)
              COMMAND bash ${PROJECT_SOURCE_DIR}/tests/expect_exit.sh ${code} ${regex} ${ARGN})
   endfunction()
   loflat_eval_cli_test(eval_pairs_help 0 "usage: loflat_eval_pairs" ${EVAL} --help)
-  loflat_eval_cli_test(eval_pairs_no_input 2 "exactly one of --scene and --homography" ${EVAL})
+  loflat_eval_cli_test(eval_pairs_no_input 2 "exactly one of --scene, --homography and --megadepth"
+                       ${EVAL})
   loflat_eval_cli_test(eval_pairs_bad_matcher 2 "--matcher must be loflat, sift or both" ${EVAL}
                        --homography ${NOWHERE} --matcher orb)
   loflat_eval_cli_test(eval_pairs_bad_scene 2 "--scene must be strecha" ${EVAL} --scene colmap:x)
@@ -52,6 +58,25 @@ if(LOFLAT_BUILD_TESTS)
                        --scene strecha:${NOWHERE}/images:${NOWHERE}/gt --matcher sift)
   loflat_eval_cli_test(eval_pairs_missing_homography 1 "no_such_dir' does not exist" ${EVAL}
                        --homography ${NOWHERE} --matcher sift)
+  loflat_eval_cli_test(eval_pairs_megadepth_no_root 2 "--megadepth needs --root" ${EVAL}
+                       --megadepth ${NOWHERE}/pairs.tsv)
+  loflat_eval_cli_test(eval_pairs_megadepth_missing_tsv 1
+                       "cannot open MegaDepth pair list '.*no_such_dir/pairs.tsv'" ${EVAL}
+                       --megadepth ${NOWHERE}/pairs.tsv --root ${CMAKE_CURRENT_SOURCE_DIR}
+                       --matcher sift)
+  loflat_eval_cli_test(eval_pairs_megadepth_missing_root 1 "MegaDepth root '.*no_such_dir' is not"
+                       ${EVAL} --megadepth ${NOWHERE}/pairs.tsv --root ${NOWHERE} --matcher sift)
+  set(MEGADEPTH_PAIRS ${LOFLAT_SHARED_DIR}/data/megadepth1500/pairs.tsv)
+  if(EXISTS ${MEGADEPTH_PAIRS})
+    loflat_eval_cli_test(eval_pairs_megadepth_missing_images 1
+                         "806 of the 806 images of .* are missing under the MegaDepth root .*. the first is '.*/Undistorted_SfM/0022/images/427154679_de14c315f4_o.jpg' \\(line 2\\)"
+                         ${EVAL} --megadepth ${MEGADEPTH_PAIRS} --root ${CMAKE_CURRENT_SOURCE_DIR}
+                         --matcher sift)
+  endif()
+  loflat_eval_cli_test(eval_pairs_bad_estimator 2 "--estimator must be opencv, magsac or both"
+                       ${EVAL} --scene strecha:${NOWHERE}/images:${NOWHERE}/gt --estimator ransac)
+  loflat_eval_cli_test(eval_pairs_homography_estimator 2 "--estimator is for relative pose" ${EVAL}
+                       --homography ${NOWHERE} --estimator magsac)
 endif()
 
 # --- models and scoring (no LibTorch) ---
@@ -75,14 +100,23 @@ add_library(loflat_models
 target_include_directories(loflat_models PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_models PUBLIC loflat_scene_gt loflat_camera_models Eigen3::Eigen PRIVATE Ceres::ceres)
 
+# Sampson refinement of two-view poses (Ceres, no LibTorch) for loflat_eval_pairs' magsac
+# estimator; loflat_reconstruction links it, so its binaries link OpenBLAS first.
+add_library(loflat_pose_refinement relative_pose_refinement.cc)
+target_include_directories(loflat_pose_refinement PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(loflat_pose_refinement PUBLIC loflat_scene_gt Eigen3::Eigen
+                      PRIVATE Ceres::ceres)
+
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_models_tests
     colmap_model_test.cc
     model_evaluation_test.cc
     model_statistics_test.cc
+    relative_pose_refinement_test.cc
     sim3_alignment_test.cc
   )
-  target_link_libraries(loflat_models_tests PRIVATE loflat_models opencv_calib3d
+  target_link_libraries(loflat_models_tests PRIVATE loflat_models loflat_pose_refinement
+                        opencv_calib3d
                         GTest::gtest GTest::gtest_main)
   target_compile_definitions(loflat_models_tests PRIVATE
                              LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
@@ -97,11 +131,12 @@ add_library(loflat_pipeline
   colmap_pipeline.cc
   reconstruction_report.cc
   report_plots.cc
+  track_refinement.cc
 )
 target_include_directories(loflat_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_pipeline PUBLIC loflat_models loflat_common
-                      nlohmann_json::nlohmann_json ${OpenCV_LIBS} PRIVATE SQLite::SQLite3
-                      Threads::Threads)
+                      nlohmann_json::nlohmann_json ${OpenCV_LIBS} PRIVATE loflat_colmap_db
+                      SQLite::SQLite3 Threads::Threads)
 
 add_executable(loflat_reconstruct tools/loflat_reconstruct.cc)
 target_link_libraries(loflat_reconstruct PRIVATE loflat_pipeline loflat_common)
@@ -111,9 +146,10 @@ if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_pipeline_tests
     colmap_pipeline_test.cc
     reconstruction_report_test.cc
+    track_refinement_test.cc
   )
-  target_link_libraries(loflat_pipeline_tests PRIVATE loflat_pipeline SQLite::SQLite3
-                        GTest::gtest GTest::gtest_main)
+  target_link_libraries(loflat_pipeline_tests PRIVATE loflat_pipeline loflat_colmap_db
+                        SQLite::SQLite3 GTest::gtest GTest::gtest_main)
   # The SIFT pipeline test renders its scene with the (OpenCV-only) scene renderer.
   add_dependencies(loflat_pipeline_tests loflat_render_scene)
   target_compile_definitions(loflat_pipeline_tests PRIVATE
@@ -144,6 +180,12 @@ if(LOFLAT_BUILD_TESTS)
   loflat_reconstruct_cli_test(reconstruct_sift_retrieval 2 "has no SIFT equivalent"
                               ${RECONSTRUCT} --image_path ${NOWHERE} --workspace ${RECON_WS}
                               --matcher sift --pairs retrieval:5)
+  loflat_reconstruct_cli_test(reconstruct_refine_sift 2 "--refine refines the loflat model"
+                              ${RECONSTRUCT} --image_path ${NOWHERE} --workspace ${RECON_WS}
+                              --matcher sift --refine)
+  loflat_reconstruct_cli_test(reconstruct_refine_option_alone 2 "options need --refine"
+                              ${RECONSTRUCT} --image_path ${NOWHERE} --workspace ${RECON_WS}
+                              --refine_min_ncc 0.5)
   loflat_reconstruct_cli_test(reconstruct_missing_images 1 "image folder '.*no_such_dir' does not exist"
                               ${RECONSTRUCT} --image_path ${NOWHERE} --workspace ${RECON_WS})
   loflat_reconstruct_cli_test(reconstruct_missing_colmap 1 "colmap not found" ${RECONSTRUCT}

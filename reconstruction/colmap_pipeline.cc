@@ -8,12 +8,14 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <map>
 #include <ostream>
 #include <stdexcept>
 
 #include "common/progress.h"
 #include "common/subprocess.h"
 #include "reconstruction/colmap_model.h"
+#include "reconstruction/track_refinement.h"
 
 namespace loflat {
 namespace {
@@ -142,6 +144,43 @@ std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind
     argv.insert(argv.end(), dense.begin(), dense.end());
   }
   return argv;
+}
+
+std::vector<std::string> PointTriangulatorCommand(const ColmapSettings& settings, MatchKind kind,
+                                                  const std::string& database_path,
+                                                  const std::string& image_path,
+                                                  const std::string& input_path,
+                                                  const std::string& output_path,
+                                                  bool clear_points) {
+  std::vector<std::string> argv = {settings.colmap, "point_triangulator", "--database_path",
+                                   database_path,   "--image_path",       image_path,
+                                   "--input_path",  input_path,           "--output_path",
+                                   output_path,     "--clear_points",     Bool(clear_points)};
+  AddThreads(argv, "--Mapper.num_threads", settings.threads);
+  if (kind == MatchKind::kDense) {
+    const std::vector<std::string> dense = DenseMapperOptions();
+    argv.insert(argv.end(), dense.begin(), dense.end());
+  }
+  return argv;
+}
+
+std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
+                                               const std::string& input_path,
+                                               const std::string& output_path) {
+  return {settings.colmap,
+          "bundle_adjuster",
+          "--input_path",
+          input_path,
+          "--output_path",
+          output_path,
+          "--BundleAdjustment.refine_focal_length",
+          "1",
+          "--BundleAdjustment.refine_principal_point",
+          "0",
+          "--BundleAdjustment.refine_extra_params",
+          "1",
+          "--BundleAdjustment.refine_extrinsics",
+          "1"};
 }
 
 std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
@@ -342,6 +381,84 @@ PipelineRun RunMatcherPipeline(const std::string& matcher, const PipelineSetting
   run.mapper_exit_code = run.stages.back().exit_code;
   run.model_dirs = ListModels(run.sparse_dir);
   return run;
+}
+
+}  // namespace loflat
+
+namespace loflat {
+
+RefinementRun RefineModel(const PipelineSettings& settings, const RefineSettings& refine,
+                          const PipelineRun& run, const std::string& model_dir,
+                          const std::string& image_path, std::ostream& progress) {
+  using Clock = std::chrono::steady_clock;
+  RefinementRun result;
+  result.model_dir = model_dir;
+  result.clear_points = refine.clear_points;
+  const std::string label = run.matcher;
+  const fs::path work = fs::path(run.workspace) / "refine";
+  std::error_code error;
+  fs::remove_all(work, error);
+  const fs::path input = work / "input", triangulated = work / "triangulated",
+                 adjusted = work / "adjusted";
+  for (const fs::path& dir : {input, triangulated, adjusted}) CreateDirectories(dir);
+
+  // 1. Move the observations (in this process: no colmap step).
+  progress << "[" << label << "] track_refinement of " << model_dir << " ..." << std::endl;
+  const Clock::time_point start = Clock::now();
+  ColmapModel unrefined;
+  TrackRefinementResult refined;
+  try {
+    unrefined = ReadColmapModel(model_dir);
+    const std::map<uint32_t, cv::Mat> images = LoadModelImagesGrey(unrefined, image_path);
+    refined = RefineTracks(unrefined, images, refine.tracks, &progress);
+    WriteColmapModelBinary(refined.model, input.string());
+    result.keypoint_rows_rewritten =
+        WriteUpdatesToDatabase(run.database_path, unrefined, refined.updates);
+  } catch (const std::exception& e) {
+    result.stages.push_back(
+        {"track_refinement", std::chrono::duration<double>(Clock::now() - start).count(), 1});
+    result.failed_step = std::string("track_refinement: ") + e.what();
+    progress << "[" << label << "] track_refinement failed: " << e.what() << std::endl;
+    fs::remove_all(work, error);
+    return result;
+  }
+  result.tracks = refined.stats;
+  result.stages.push_back(
+      {"track_refinement", std::chrono::duration<double>(Clock::now() - start).count(), 0});
+  progress << "[" << label << "] track_refinement done in "
+           << ProgressLine::FormatDuration(result.stages.back().seconds) << ": "
+           << DescribeRefinement(refined.stats) << std::endl;
+
+  // 2. Re-triangulate and adjust with the stock CLI; undo the database on failure.
+  const MatchKind kind = run.matcher == "sift" ? MatchKind::kSift : MatchKind::kDense;
+  const std::vector<std::pair<std::string, std::vector<std::string>>> steps = {
+      {"point_triangulator",
+       PointTriangulatorCommand(settings.colmap, kind, run.database_path, image_path,
+                                input.string(), triangulated.string(), refine.clear_points)},
+      {"bundle_adjuster",
+       BundleAdjusterCommand(settings.colmap, triangulated.string(), adjusted.string())}};
+  for (const auto& [name, argv] : steps) {
+    result.stages.push_back(
+        RunStep(label, name, argv, run.log_path, progress, settings.heartbeat_s));
+    if (result.stages.back().exit_code != 0) {
+      result.failed_step = name;
+      WriteUpdatesToDatabase(run.database_path, unrefined, refined.updates, /*revert=*/true);
+      fs::remove_all(work, error);
+      return result;
+    }
+  }
+
+  // 3. The refined model takes the mapper's folder; the mapper's model stays beside it.
+  result.unrefined_dir = model_dir + "_unrefined";
+  fs::remove_all(result.unrefined_dir, error);
+  fs::rename(model_dir, result.unrefined_dir, error);
+  if (!error) fs::rename(adjusted, model_dir, error);
+  if (error) {
+    throw std::runtime_error("cannot move the refined model into '" + model_dir +
+                             "': " + error.message());
+  }
+  fs::remove_all(work, error);
+  return result;
 }
 
 }  // namespace loflat

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "reconstruction/scene_cameras.h"
+#include "reconstruction/track_refinement.h"
 
 namespace loflat {
 
@@ -48,6 +49,25 @@ std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind
                                        const std::string& database_path,
                                        const std::string& image_path,
                                        const std::string& output_path);
+
+// `colmap point_triangulator` (section 3.3): triangulates the database's verified
+// correspondences into the model at input_path with its poses and intrinsics fixed (3.8 sets
+// fix_existing_images and turns intrinsic refinement off), then a points-only global BA; writes
+// output_path (must exist). With `clear_points` the model's points and observations are dropped
+// and the points2D re-read from the database; without it the existing tracks (and the model's
+// own points2D) are kept, extended and merged. Dense matches get DenseMapperOptions.
+std::vector<std::string> PointTriangulatorCommand(const ColmapSettings& settings, MatchKind kind,
+                                                  const std::string& database_path,
+                                                  const std::string& image_path,
+                                                  const std::string& input_path,
+                                                  const std::string& output_path,
+                                                  bool clear_points);
+
+// `colmap bundle_adjuster`: poses, points, focal length and extra parameters refined, the
+// principal point fixed (3.8's defaults, stated so that they do not drift with the binary).
+std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
+                                               const std::string& input_path,
+                                               const std::string& output_path);
 
 // The LoFLAT side's matcher options, passed through to loflat_colmap_match.
 struct LoflatMatchSettings {
@@ -130,6 +150,35 @@ struct PipelineSettings {
 PipelineRun RunMatcherPipeline(const std::string& matcher, const PipelineSettings& settings,
                                const std::string& image_path, const std::string& workspace,
                                std::ostream& progress);
+
+// --refine: photometric track refinement, re-triangulation and bundle adjustment of one model.
+struct RefineSettings {
+  TrackRefinementOptions tracks;
+  bool clear_points = false;  // point_triangulator --clear_points (default: keep the tracks)
+};
+
+struct RefinementRun {
+  std::string model_dir;          // the refined model, in the mapper's folder (W/sparse/N)
+  std::string unrefined_dir;      // the mapper's model, moved to W/sparse/N_unrefined
+  std::vector<StageTime> stages;  // track_refinement, point_triangulator, bundle_adjuster
+  TrackRefinementStats tracks;
+  int keypoint_rows_rewritten = 0;  // database keypoints rows (images) rewritten
+  bool clear_points = false;
+  // The step that failed ("track_refinement: <why>", "point_triangulator", ...); empty on
+  // success. After a failure model_dir still holds the mapper's model and the database its
+  // original keypoints.
+  std::string failed_step;
+};
+
+// Refines the mapper's model `model_dir` of `run` (images read from `image_path`): moves the
+// observations (RefineTracks), writes them into the database's keypoints rows (same indices) and
+// a copy of the model, runs `point_triangulator` and `bundle_adjuster` in W/refine/, then moves
+// `model_dir` to `model_dir`_unrefined and the result to `model_dir`. Other models of sparse/
+// are left as they are (the database rows of their images may have moved). Failures are
+// recorded, not thrown, except for folders that cannot be written.
+RefinementRun RefineModel(const PipelineSettings& settings, const RefineSettings& refine,
+                          const PipelineRun& run, const std::string& model_dir,
+                          const std::string& image_path, std::ostream& progress);
 
 // Images in a COLMAP database (its `images` table); 0 if the file does not exist. Opens it
 // read-only; throws std::runtime_error if it is not a database with an images table.

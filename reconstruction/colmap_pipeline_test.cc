@@ -117,6 +117,65 @@ TEST(ColmapCommands, DenseMapperKeepsTwoViewTracksAndSiftKeepsTheDefaults) {
   EXPECT_EQ(sift.size() + DenseMapperOptions().size(), dense.size());
 }
 
+TEST(ColmapCommands, PointTriangulatorKeepsOrClearsTracksWithTheDenseOptions) {
+  ColmapSettings settings;
+  settings.colmap = "/opt/colmap";
+  settings.threads = 3;
+  const auto keep =
+      PointTriangulatorCommand(settings, MatchKind::kDense, "db", "img", "in", "out", false);
+  EXPECT_EQ(keep[0], "/opt/colmap");
+  EXPECT_EQ(keep[1], "point_triangulator");
+  EXPECT_TRUE(Contains(keep, "--database_path", "db"));
+  EXPECT_TRUE(Contains(keep, "--image_path", "img"));
+  EXPECT_TRUE(Contains(keep, "--input_path", "in"));
+  EXPECT_TRUE(Contains(keep, "--output_path", "out"));
+  EXPECT_TRUE(Contains(keep, "--clear_points", "0"));
+  EXPECT_TRUE(Contains(keep, "--Mapper.num_threads", "3"));
+  // New dense tracks are mostly two-view: the triangulator must not drop them either.
+  EXPECT_TRUE(Contains(keep, "--Mapper.tri_ignore_two_view_tracks", "0"));
+  const auto clear =
+      PointTriangulatorCommand(settings, MatchKind::kSift, "db", "img", "in", "out", true);
+  EXPECT_TRUE(Contains(clear, "--clear_points", "1"));
+  EXPECT_EQ(std::count(clear.begin(), clear.end(), "--Mapper.tri_ignore_two_view_tracks"), 0);
+  EXPECT_EQ(clear.size() + DenseMapperOptions().size(), keep.size());
+}
+
+TEST(ColmapCommands, BundleAdjusterRefinesPosesFocalAndDistortionNotThePrincipalPoint) {
+  const auto argv = BundleAdjusterCommand(ColmapSettings(), "tri", "ba");
+  EXPECT_EQ(argv[0], "colmap");
+  EXPECT_EQ(argv[1], "bundle_adjuster");
+  EXPECT_TRUE(Contains(argv, "--input_path", "tri"));
+  EXPECT_TRUE(Contains(argv, "--output_path", "ba"));
+  EXPECT_TRUE(Contains(argv, "--BundleAdjustment.refine_extrinsics", "1"));
+  EXPECT_TRUE(Contains(argv, "--BundleAdjustment.refine_focal_length", "1"));
+  EXPECT_TRUE(Contains(argv, "--BundleAdjustment.refine_extra_params", "1"));
+  EXPECT_TRUE(Contains(argv, "--BundleAdjustment.refine_principal_point", "0"));
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--database_path"), 0);
+}
+
+// The real binary accepts every option the builders pass (a typo would abort the step).
+TEST(ColmapCommands, ColmapAcceptsTheRefinementOptions) {
+  if (!ProgramExists("colmap")) GTEST_SKIP() << "colmap is not on PATH";
+  const fs::path dir =
+      fs::temp_directory_path() / ("loflat_refine_cmd_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::vector<std::vector<std::string>> commands = {
+      PointTriangulatorCommand(ColmapSettings(), MatchKind::kDense, "db", "img", "in", "out", true),
+      BundleAdjusterCommand(ColmapSettings(), "in", "out")};
+  for (std::vector<std::string> argv : commands) {
+    argv.push_back("-h");
+    const std::string log = (dir / "help.log").string();
+    const ProcessResult result = RunProcess(argv, log);
+    std::ifstream in(log);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(result.exit_code, 0) << argv[1] << ": " << text;
+    for (const std::string& arg : argv) {
+      if (arg.rfind("--", 0) == 0) EXPECT_NE(text.find(arg + " "), std::string::npos) << arg;
+    }
+  }
+  fs::remove_all(dir);
+}
+
 TEST(ColmapCommands, LoflatMatcherGetsOnlyTheGivenOptions) {
   LoflatMatchSettings matcher;
   matcher.tool = "/b/loflat_colmap_match";

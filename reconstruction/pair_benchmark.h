@@ -22,6 +22,8 @@ struct PairBenchmark {
   std::vector<double> thresholds;          // AUC thresholds: 5/10/20 deg or 3/5/10 px
   std::string unit;                        // "deg" or "px"
   int cameras_without_image = 0;           // pose mode: ground-truth cameras dropped
+  std::vector<std::string> pair_labels;    // empty, or one per pair (MegaDepth: "0022_0.1_0.3#17")
+  int duplicate_pairs_removed = 0;         // MegaDepth: rows with an already seen pair identifier
 };
 
 // `strecha:IMAGES_DIR:GT_DIR` or `middlebury:PAR_FILE` (the first ':' after strecha splits

@@ -2,6 +2,9 @@
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
+#include <stdexcept>
+
+#include "reconstruction/relative_pose_refinement.h"
 
 namespace loflat {
 namespace {
@@ -17,7 +20,24 @@ std::vector<cv::Point2d> Normalised(const std::vector<PointMatch>& matches,
   return points;
 }
 
+std::vector<Eigen::Vector2d> ToEigen(const std::vector<cv::Point2d>& points) {
+  std::vector<Eigen::Vector2d> out;
+  out.reserve(points.size());
+  for (const cv::Point2d& p : points) out.emplace_back(p.x, p.y);
+  return out;
+}
+
 }  // namespace
+
+std::string PoseEstimatorName(PoseEstimator estimator) {
+  return estimator == PoseEstimator::kOpenCv ? "opencv" : "magsac";
+}
+
+PoseEstimator ParsePoseEstimator(const std::string& name) {
+  if (name == "opencv") return PoseEstimator::kOpenCv;
+  if (name == "magsac") return PoseEstimator::kMagsac;
+  throw std::invalid_argument("unknown pose estimator '" + name + "' (opencv or magsac)");
+}
 
 PoseEstimate EstimateRelativePose(const std::vector<PointMatch>& matches, const Eigen::Matrix3d& K0,
                                   const Eigen::Matrix3d& K1, const EssentialOptions& options) {
@@ -29,8 +49,13 @@ PoseEstimate EstimateRelativePose(const std::vector<PointMatch>& matches, const 
   const double threshold = options.threshold_px / ((K0(0, 0) + K1(1, 1)) / 2.0);
   const cv::Mat identity = cv::Mat::eye(3, 3, CV_64F);
   cv::Mat ransac_mask;
-  const cv::Mat E = cv::findEssentialMat(points0, points1, identity, cv::RANSAC, options.confidence,
-                                         threshold, 1000, ransac_mask);
+  const bool magsac = options.estimator == PoseEstimator::kMagsac;
+  const int iterations = options.max_iterations > 0 ? options.max_iterations
+                         : magsac                   ? 10000
+                                                    : 1000;
+  const cv::Mat E =
+      cv::findEssentialMat(points0, points1, identity, magsac ? cv::USAC_MAGSAC : cv::RANSAC,
+                           options.confidence, threshold, iterations, ransac_mask);
   if (E.empty() || E.rows % 3 != 0) return result;
 
   // The 5-point solver may return several stacked solutions: keep the one most points support.
@@ -46,6 +71,26 @@ PoseEstimate EstimateRelativePose(const std::vector<PointMatch>& matches, const 
       cv::cv2eigen(t, result.pose.t);
     }
   }
+  if (!magsac || !result.success) return result;
+
+  result.unrefined_pose = result.pose;
+  const std::vector<Eigen::Vector2d> x0 = ToEigen(points0), x1 = ToEigen(points1);
+  const std::vector<int> gate =
+      SampsonInliers(x0, x1, result.pose, options.refinement_gate * threshold);
+  std::vector<Eigen::Vector2d> in0, in1;
+  for (const int i : gate) {
+    in0.push_back(x0[i]);
+    in1.push_back(x1[i]);
+  }
+  PoseRefinementOptions refinement;
+  refinement.loss_scale = threshold;
+  refinement.loss = RobustLoss::kCauchy;
+  const PoseRefinementResult refined = RefineRelativePose(in0, in1, result.pose, refinement);
+  result.refined = refined.refined;
+  result.pose = refined.pose;
+  result.refinement_points = static_cast<int>(gate.size());
+  result.initial_cost = refined.initial_cost;
+  result.final_cost = refined.final_cost;
   return result;
 }
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <iostream>
 #include <random>
 
 namespace loflat {
@@ -71,6 +72,52 @@ TEST(EstimateRelativePoseTest, FewerThanFiveMatchesFail) {
       EstimateRelativePose(four, Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()).success);
   EXPECT_FALSE(
       EstimateRelativePose({}, Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()).success);
+}
+
+TEST(EstimateRelativePoseTest, MagsacRefinedIsAtLeastAsGoodAsTheOpenCvProtocol) {
+  Eigen::Matrix3d K0, K1;
+  K0 << 1000, 0, 512, 0, 1010, 384, 0, 0, 1;
+  K1 << 900, 0, 500, 0, 905, 390, 0, 0, 1;
+  EssentialOptions magsac;
+  magsac.estimator = PoseEstimator::kMagsac;
+  double sum_magsac = 0, sum_unrefined = 0, sum_opencv = 0;
+  int runs = 0;
+  for (int seed = 1; seed <= 4; ++seed) {
+    std::mt19937 rng(seed);
+    for (const RelativePose& gt : {RelativePose{Rotation(12.0, {0.1, 1, 0}), {-1.0, 0.1, 0.2}},
+                                   RelativePose{Rotation(20.0, {0.3, 1, 0.2}), {1.0, -0.2, 0.5}}}) {
+      // 0.5 px noise and 30% outliers.
+      const std::vector<PointMatch> matches = SyntheticMatches(K0, K1, gt, 280, 120, 0.5, rng);
+      const PoseEstimate refined = EstimateRelativePose(matches, K0, K1, magsac);
+      const PoseEstimate opencv = EstimateRelativePose(matches, K0, K1);
+      ASSERT_TRUE(refined.success && opencv.success);
+      EXPECT_TRUE(refined.refined);
+      EXPECT_FALSE(opencv.refined);
+      EXPECT_GT(refined.refinement_points, 240);
+      EXPECT_LT(refined.refinement_points, 310);
+      EXPECT_LT(refined.final_cost, refined.initial_cost);
+      EXPECT_NEAR(refined.pose.t.norm(), 1.0, 1e-9);
+      EXPECT_GT(refined.pose.t.dot(gt.t.normalized()), 0.99);  // recoverPose's sign is kept
+      EXPECT_LT(PoseErrorDeg(refined.pose, gt), 1.0);
+      sum_magsac += PoseErrorDeg(refined.pose, gt);
+      sum_unrefined += PoseErrorDeg(refined.unrefined_pose, gt);
+      sum_opencv += PoseErrorDeg(opencv.pose, gt);
+      ++runs;
+    }
+  }
+  std::cout << "mean pose error over " << runs << " scenes (deg): magsac+refinement "
+            << sum_magsac / runs << ", magsac alone " << sum_unrefined / runs << ", opencv "
+            << sum_opencv / runs << "\n";
+  EXPECT_LE(sum_magsac, sum_opencv);
+  EXPECT_LE(sum_magsac, sum_unrefined);
+}
+
+TEST(PoseEstimatorTest, NamesRoundTrip) {
+  for (const PoseEstimator e : {PoseEstimator::kOpenCv, PoseEstimator::kMagsac}) {
+    EXPECT_EQ(ParsePoseEstimator(PoseEstimatorName(e)), e);
+  }
+  EXPECT_EQ(PoseEstimatorName(PoseEstimator::kMagsac), "magsac");
+  EXPECT_THROW(ParsePoseEstimator("both"), std::invalid_argument);
 }
 
 TEST(EstimateHomographyTest, RecoversKnownHomography) {

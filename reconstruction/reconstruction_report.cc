@@ -107,10 +107,53 @@ json MatcherJson(const MatcherReport& m) {
         {"images", images},
     };
   }
+  if (m.refined) {
+    const TrackRefinementStats& t = m.refinement.tracks;
+    out["refinement"] = {
+        {"refined_from", m.refined_from},
+        {"unrefined_model", m.refinement.unrefined_dir},
+        {"clear_points", m.refinement.clear_points},
+        {"keypoint_rows_rewritten", m.refinement.keypoint_rows_rewritten},
+        {"points", t.points},
+        {"points_refined", t.points_refined},
+        {"observations", t.observations},
+        {"references", t.references},
+        {"observations_moved", t.observations_moved},
+        {"rejected_low_texture", t.rejected_low_texture},
+        {"rejected_low_ncc", t.rejected_low_ncc},
+        {"rejected_search_edge", t.rejected_search_edge},
+        {"rejected_outside", t.rejected_outside},
+        {"rejected_geometry", t.rejected_geometry},
+        {"normals_from_neighbours", t.normals_from_neighbours},
+        {"normals_from_camera", t.normals_from_camera},
+        {"mean_shift_px", t.mean_shift_px},
+        {"median_shift_px", t.median_shift_px},
+        {"track_refinement_seconds", t.seconds},
+    };
+  }
   return out;
 }
 
 }  // namespace
+
+MatcherReport MakeRefinedReport(MatcherReport& unrefined, const RefinementRun& refine,
+                                const std::vector<SceneCamera>* gt,
+                                const EvaluationOptions& options) {
+  MatcherReport m = unrefined;
+  m.matcher = unrefined.matcher + "+refine";
+  m.refined = true;
+  m.refined_from = unrefined.matcher;
+  m.refinement = refine;
+  m.stages.insert(m.stages.end(), refine.stages.begin(), refine.stages.end());
+  m.warnings.clear();
+  m.model = ReadColmapModel(refine.model_dir);
+  m.model_path = refine.model_dir;
+  m.statistics = ComputeStatistics(m.model);
+  m.statistics.total_images = m.total_images;
+  if (gt != nullptr) m.evaluation = EvaluateModel(m.model, *gt, options);
+  if (!refine.unrefined_dir.empty()) unrefined.model_path = refine.unrefined_dir;
+  return m;
+}
 
 MatcherReport MakeMatcherReport(const PipelineRun& run, const std::vector<SceneCamera>* gt,
                                 const EvaluationOptions& options) {
@@ -196,6 +239,9 @@ std::string ReportMarkdown(const ReconstructionReport& report) {
   row("mean reprojection error (px)", [&](const MatcherReport& m) {
     return mean(m.statistics.mean_reprojection_error, m.statistics.points > 0, 3);
   });
+  row("recomputed reprojection error (px)", [&](const MatcherReport& m) {
+    return mean(m.statistics.recomputed_reprojection_error, m.statistics.points > 0, 3);
+  });
   row("observations per image", [&](const MatcherReport& m) {
     return mean(m.statistics.mean_observations_per_image, m.statistics.registered_images > 0, 1);
   });
@@ -256,6 +302,19 @@ std::string ReportMarkdown(const ReconstructionReport& report) {
     });
   }
   row("time: total", [](const MatcherReport& m) { return Duration(TotalSeconds(m)); });
+
+  for (const MatcherReport& m : report.matchers) {
+    if (!m.refined) continue;
+    const TrackRefinementStats& t = m.refinement.tracks;
+    md << "\n## Refinement (" << m.matcher << ")\n\n";
+    md << "- photometric track refinement of `" << m.refinement.unrefined_dir << "` (kept), "
+       << "re-triangulated (`point_triangulator --clear_points "
+       << (m.refinement.clear_points ? 1 : 0) << "`) and bundle-adjusted into `"
+       << m.refinement.model_dir << "`\n";
+    md << "- " << DescribeRefinement(t) << "\n";
+    md << "- database keypoint rows rewritten: " << m.refinement.keypoint_rows_rewritten
+       << " images\n";
+  }
 
   bool any_warning = false;
   for (const MatcherReport& m : report.matchers) {

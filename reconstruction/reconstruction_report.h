@@ -29,12 +29,25 @@ struct MatcherReport {
   bool has_ground_truth = false;
   ModelEvaluation evaluation;  // against the GT, if has_ground_truth (an empty model scores 0)
   ColmapModel model;           // the chosen model, for the plots (not written to the report)
+  // --refine: this entry is the refined model of `refined_from` (whose entry has the model
+  // before refinement); `refinement` holds the track refinement figures and the stage times.
+  bool refined = false;
+  std::string refined_from;
+  RefinementRun refinement;
 };
 
 // Reads the largest model of `run` (if any), computes its statistics and, when `gt` is given,
 // evaluates it. No model (or a failed step) is reported as 0 registered images with a warning,
 // never thrown; a model that cannot be read is a std::runtime_error naming it.
 MatcherReport MakeMatcherReport(const PipelineRun& run, const std::vector<SceneCamera>* gt,
+                                const EvaluationOptions& options = {});
+
+// The entry of a refined model: `unrefined`'s figures replaced by those of refine.model_dir,
+// named "<matcher>+refine", with the refinement stages appended to the matcher's stages (so its
+// total is the whole pipeline's time). Also points `unrefined`'s model_path at the folder the
+// mapper's model was moved to. Call only for a successful refinement (empty failed_step).
+MatcherReport MakeRefinedReport(MatcherReport& unrefined, const RefinementRun& refine,
+                                const std::vector<SceneCamera>* gt,
                                 const EvaluationOptions& options = {});
 
 struct ReconstructionReport {
@@ -50,7 +63,9 @@ struct ReconstructionReport {
 // observations, mean_track_length, mean_reprojection_error, mean_observations_per_image,
 // stages [{name, seconds, exit_code}], and "ground_truth" {registered, gt_images, aligned,
 // alignment_inliers, median_rotation_error_deg, median_centre_error, auc {"1": ..., ...},
-// images [...]}). Non-finite numbers (unregistered images, no alignment) are null.
+// images [...]}, and for a refined entry "refinement" {refined_from, unrefined_model,
+// clear_points, keypoint_rows_rewritten, observations, observations_moved, ...}). Non-finite
+// numbers (unregistered images, no alignment) are null.
 std::string ReportJson(const ReconstructionReport& report);
 
 // report.md: a table with one column per matcher, the stage times, the plots.

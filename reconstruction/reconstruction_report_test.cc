@@ -222,6 +222,49 @@ TEST_F(ReportTest, JsonAndMarkdownCarryTheEvaluationNumbers) {
   EXPECT_NE(md.find(reprojection), std::string::npos) << md;
 }
 
+TEST_F(ReportTest, RefinedEntryScoresTheRefinedModelAndKeepsTheUnrefinedOne) {
+  PipelineRun run = RunWithTwoModels();
+  run.matcher = "loflat";
+  MatcherReport unrefined = MakeMatcherReport(run, &gt_);
+  // As RefineModel leaves it: the mapper's sparse/1 moved aside, a 5-image model in its place.
+  RefinementRun refinement;
+  refinement.model_dir = run.sparse_dir + "/1";
+  refinement.unrefined_dir = run.sparse_dir + "/1_unrefined";
+  fs::rename(refinement.model_dir, refinement.unrefined_dir);
+  WriteColmapModelBinary(SimilarModel(gt_, {0, 1, 2, 3, 4}), refinement.model_dir);
+  refinement.stages = {
+      {"track_refinement", 1.5, 0}, {"point_triangulator", 2.0, 0}, {"bundle_adjuster", 4.0, 0}};
+  refinement.tracks.observations = 120;
+  refinement.tracks.references = 30;
+  refinement.tracks.observations_moved = 77;
+  refinement.tracks.mean_shift_px = 0.625;
+  refinement.keypoint_rows_rewritten = 4;
+  const MatcherReport refined = MakeRefinedReport(unrefined, refinement, &gt_);
+  EXPECT_EQ(refined.matcher, "loflat+refine");
+  EXPECT_EQ(unrefined.model_path, refinement.unrefined_dir);
+  EXPECT_EQ(unrefined.statistics.registered_images, 4);
+  EXPECT_EQ(refined.statistics.registered_images, 5);
+  EXPECT_EQ(refined.evaluation.registered, 5);
+  EXPECT_NEAR(refined.evaluation.auc[0], 1.0, 1e-6);
+  ASSERT_EQ(refined.stages.size(), 6u);
+  EXPECT_EQ(refined.stages[5].name, "bundle_adjuster");
+
+  ReconstructionReport report;
+  report.matchers = {unrefined, refined};
+  const json j = json::parse(ReportJson(report));
+  EXPECT_FALSE(j["matchers"][0].contains("refinement"));
+  const json& r = j["matchers"][1]["refinement"];
+  EXPECT_EQ(r["refined_from"], "loflat");
+  EXPECT_EQ(r["observations_moved"], 77);
+  EXPECT_DOUBLE_EQ(r["mean_shift_px"].get<double>(), 0.625);
+  EXPECT_EQ(r["unrefined_model"], refinement.unrefined_dir);
+  EXPECT_DOUBLE_EQ(j["matchers"][1]["total_seconds"].get<double>(), 2.5 + 3.25 + 75 + 7.5);
+  const std::string md = ReportMarkdown(report);
+  EXPECT_NE(md.find("| | loflat | loflat+refine |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| time: point_triangulator | - | 2.0 s |"), std::string::npos) << md;
+  EXPECT_NE(md.find("moved 77/90 observations"), std::string::npos) << md;
+}
+
 TEST_F(ReportTest, WithoutGroundTruthThereAreNoGroundTruthFigures) {
   ReconstructionReport report;
   report.matchers.push_back(MakeMatcherReport(RunWithTwoModels(), nullptr));

@@ -1,8 +1,10 @@
-// loflat_eval_pairs: the MegaDepth-style two-view benchmark (LOFLAT_SPEC.md section 4) on the
-// calibrated scenes and the graf homography sequence, LoFLAT against the OpenCV SIFT reference on
-// identical resized pixels.
+// loflat_eval_pairs: the MegaDepth-1500 two-view benchmark (LOFLAT_SPEC.md section 4), and the
+// same protocol on the calibrated scenes and the graf homography sequence, LoFLAT against the
+// OpenCV SIFT reference on identical resized pixels. Relative poses come from the spec's OpenCV
+// RANSAC (the headline figures) and, reported separately, from MAGSAC++ with a Sampson refinement.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -10,6 +12,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
 
@@ -18,6 +21,7 @@
 #include "matcher/pair_matcher.h"
 #include "matcher/threads.h"
 #include "reconstruction/feature_cache.h"
+#include "reconstruction/megadepth_pairs.h"
 #include "reconstruction/pair_benchmark.h"
 #include "reconstruction/pose_estimation.h"
 #include "reconstruction/pose_metrics.h"
@@ -90,20 +94,41 @@ class LoflatBench : public BenchMatcher {
   FeatureCache<ImageFeatures> cache_;
 };
 
-struct PairResult {
-  int image0 = 0, image1 = 0;
-  size_t matches = 0;
+// One robust estimator of the pair geometry: the spec's OpenCV RANSAC, MAGSAC++ with
+// refinement (pose mode), or the RANSAC homography (homography mode).
+struct Estimator {
+  std::string name, description;
+  PoseEstimator pose = PoseEstimator::kOpenCv;
+};
+
+struct EstimateResult {
   int inliers = 0;
   double error = 0;                                  // infinity for a failure
   double rotation_error = 0, translation_error = 0;  // pose mode, degrees
+  bool refined = false;                              // magsac: the refinement was applied
+  int refinement_points = 0;
+  double unrefined_error = 0;  // magsac: the pose error before the refinement
+};
+
+struct PairResult {
+  int image0 = 0, image1 = 0;
+  size_t matches = 0;
+  std::vector<EstimateResult> estimates;  // one per estimator
+};
+
+struct EstimatorSummary {
+  std::vector<double> aucs;
+  std::vector<double> unrefined_aucs;  // magsac: before the refinement
+  int failures = 0;
+  int refined = 0;              // pairs the refinement changed (magsac)
+  double seconds_per_pair = 0;  // estimation only
 };
 
 struct MatcherResult {
   std::string name, description;
-  std::vector<PairResult> pairs;
-  std::vector<double> aucs;
+  std::vector<PairResult> pairs;     // in the benchmark's order
+  std::vector<EstimatorSummary> by;  // one per estimator
   double mean_matches = 0;
-  int failures = 0;
   double seconds_per_pair = 0;  // matching incl. amortised feature extraction (image decode too)
 };
 
@@ -133,82 +158,169 @@ class Progress {
   double last_print_ = -1e9;
 };
 
-MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher, size_t max_pairs) {
+EstimateResult EstimatePair(const PairBenchmark& benchmark, size_t p,
+                            const std::vector<PointMatch>& matches, const Estimator& estimator) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  EstimateResult result;
+  if (benchmark.homography) {
+    const HomographyEstimate estimate = EstimateHomography(matches);
+    result.inliers = estimate.inliers;
+    result.error = estimate.success ? MeanCornerError(estimate.H_0to1, benchmark.H_gt[p],
+                                                      benchmark.first_image_size)
+                                    : kInf;
+    return result;
+  }
+  const auto [i, j] = benchmark.pairs[p];
+  const SceneCamera &c0 = benchmark.cameras[i], &c1 = benchmark.cameras[j];
+  EssentialOptions options;
+  options.estimator = estimator.pose;
+  const PoseEstimate estimate = EstimateRelativePose(matches, c0.K, c1.K, options);
+  result.inliers = estimate.inliers;
+  result.refined = estimate.refined;
+  result.refinement_points = estimate.refinement_points;
+  const RelativePose gt = RelativeGroundTruthPose(c0, c1);
+  result.rotation_error = estimate.success ? RotationErrorDeg(estimate.pose.R, gt.R) : kInf;
+  result.translation_error = estimate.success ? TranslationErrorDeg(estimate.pose.t, gt.t) : kInf;
+  result.error = estimate.success ? PoseErrorDeg(estimate.pose, gt) : kInf;
+  result.unrefined_error = estimate.success ? PoseErrorDeg(estimate.unrefined_pose, gt) : kInf;
+  return result;
+}
+
+// The feature caches evict the lowest image index first, which suits pairs visited in ascending
+// order of their lower index: the scenes' all-pairs lists are; MegaDepth's (by scene file) is
+// not. Only the visiting order changes; results stay in the benchmark's order.
+std::vector<size_t> VisitOrder(const PairBenchmark& benchmark, size_t count) {
+  std::vector<size_t> order(count);
+  std::iota(order.begin(), order.end(), size_t{0});
+  const auto lower = [&benchmark](size_t p) {
+    return std::min(benchmark.pairs[p].first, benchmark.pairs[p].second);
+  };
+  std::stable_sort(order.begin(), order.end(),
+                   [&lower](size_t a, size_t b) { return lower(a) < lower(b); });
+  return order;
+}
+
+MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
+                       const std::vector<Estimator>& estimators, size_t max_pairs) {
   MatcherResult result;
   result.name = matcher.name();
   result.description = matcher.description();
   const size_t count = std::min(max_pairs, benchmark.pairs.size());
   Progress progress(matcher.name(), count);
   double match_seconds = 0, matches_total = 0;
-  std::vector<double> errors;
-  for (size_t p = 0; p < count; ++p) {
+  std::vector<double> estimate_seconds(estimators.size(), 0.0);
+  result.pairs.resize(count);
+  size_t done = 0;
+  for (const size_t p : VisitOrder(benchmark, count)) {
     const auto [i, j] = benchmark.pairs[p];
     const auto start = Clock::now();
     const std::vector<PointMatch> matches = matcher.Match(i, j);
     match_seconds += SecondsSince(start);
-    PairResult pair;
+    PairResult& pair = result.pairs[p];
     pair.image0 = i;
     pair.image1 = j;
     pair.matches = matches.size();
-    if (benchmark.homography) {
-      const HomographyEstimate estimate = EstimateHomography(matches);
-      pair.inliers = estimate.inliers;
-      pair.error = estimate.success ? MeanCornerError(estimate.H_0to1, benchmark.H_gt[p],
-                                                      benchmark.first_image_size)
-                                    : std::numeric_limits<double>::infinity();
-    } else {
-      const SceneCamera &c0 = benchmark.cameras[i], &c1 = benchmark.cameras[j];
-      const PoseEstimate estimate = EstimateRelativePose(matches, c0.K, c1.K);
-      pair.inliers = estimate.inliers;
-      const RelativePose gt = RelativeGroundTruthPose(c0, c1);
-      constexpr double kInf = std::numeric_limits<double>::infinity();
-      pair.rotation_error = estimate.success ? RotationErrorDeg(estimate.pose.R, gt.R) : kInf;
-      pair.translation_error = estimate.success ? TranslationErrorDeg(estimate.pose.t, gt.t) : kInf;
-      pair.error = estimate.success ? PoseErrorDeg(estimate.pose, gt) : kInf;
+    for (size_t e = 0; e < estimators.size(); ++e) {
+      const auto estimate_start = Clock::now();
+      pair.estimates.push_back(EstimatePair(benchmark, p, matches, estimators[e]));
+      estimate_seconds[e] += SecondsSince(estimate_start);
     }
-    result.failures += !std::isfinite(pair.error);
     matches_total += pair.matches;
-    errors.push_back(pair.error);
-    result.pairs.push_back(pair);
-    progress.Update(p + 1);
+    progress.Update(++done);
   }
-  result.aucs = ErrorAuc(errors, benchmark.thresholds);
+  for (size_t e = 0; e < estimators.size(); ++e) {
+    EstimatorSummary summary;
+    std::vector<double> errors, unrefined;
+    for (const PairResult& pair : result.pairs) {
+      errors.push_back(pair.estimates[e].error);
+      unrefined.push_back(pair.estimates[e].unrefined_error);
+      summary.failures += !std::isfinite(pair.estimates[e].error);
+      summary.refined += pair.estimates[e].refined;
+    }
+    summary.aucs = ErrorAuc(errors, benchmark.thresholds);
+    if (estimators[e].pose == PoseEstimator::kMagsac && !benchmark.homography) {
+      summary.unrefined_aucs = ErrorAuc(unrefined, benchmark.thresholds);
+    }
+    summary.seconds_per_pair = count > 0 ? estimate_seconds[e] / count : 0.0;
+    result.by.push_back(summary);
+  }
   result.mean_matches = count > 0 ? matches_total / count : 0.0;
   result.seconds_per_pair = count > 0 ? match_seconds / count : 0.0;
   return result;
 }
 
 void PrintTable(const PairBenchmark& benchmark, const std::vector<MatcherResult>& results,
-                int resize) {
+                const std::vector<Estimator>& estimators, int resize) {
   const size_t pairs = results.empty() ? 0 : results[0].pairs.size();
   std::cout << benchmark.name << ": " << benchmark.image_paths.size() << " images, " << pairs
             << " pairs, longer side " << resize << " px, "
-            << (benchmark.homography
-                    ? "homography RANSAC 3 px, AUC of the mean corner error (px)"
-                    : "essential matrix RANSAC 0.5 px / focal, AUC of max(R, t) error (deg)")
+            << (benchmark.homography ? "AUC of the mean corner error (px)"
+                                     : "AUC of max(R, t) error (deg)")
             << "\n";
   std::ostringstream header;
-  header << std::left << std::setw(8) << "matcher";
+  header << std::left << std::setw(8) << "matcher" << std::setw(11) << "estimator";
   for (const double t : benchmark.thresholds) {
     std::ostringstream name;
     name << "AUC@" << t;
     header << std::right << std::setw(9) << name.str();
   }
   header << std::setw(14) << "matches/pair" << std::setw(10) << "failures" << std::setw(9)
-         << "s/pair";
+         << "s/pair" << std::setw(9) << "est. ms";
   std::cout << header.str() << "\n";
   for (const MatcherResult& r : results) {
-    std::cout << std::left << std::setw(8) << r.name << std::right << std::fixed;
-    for (const double auc : r.aucs) std::cout << std::setw(9) << std::setprecision(1) << 100 * auc;
-    std::cout << std::setw(14) << std::setprecision(1) << r.mean_matches << std::setw(10)
-              << r.failures << std::setw(9) << std::setprecision(3) << r.seconds_per_pair << "\n";
+    for (size_t e = 0; e < estimators.size(); ++e) {
+      const EstimatorSummary& by = r.by[e];
+      std::cout << std::left << std::setw(8) << r.name << std::setw(11) << estimators[e].name
+                << std::right << std::fixed;
+      for (const double auc : by.aucs) {
+        std::cout << std::setw(9) << std::setprecision(1) << 100 * auc;
+      }
+      std::cout << std::setw(14) << std::setprecision(1) << r.mean_matches << std::setw(10)
+                << by.failures << std::setw(9) << std::setprecision(3) << r.seconds_per_pair
+                << std::setw(9) << std::setprecision(1) << 1000 * by.seconds_per_pair << "\n";
+    }
   }
-  for (const MatcherResult& r : results)
+  for (const MatcherResult& r : results) {
     std::cout << "  " << r.name << ": " << r.description << "\n";
+  }
+  for (const Estimator& e : estimators)
+    std::cout << "  " << e.name << ": " << e.description << "\n";
 }
 
+// JSON has no infinity: failures are null.
+nlohmann::json Number(double v) {
+  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+}
+
+nlohmann::json EstimateJson(const PairBenchmark& benchmark, const Estimator& estimator,
+                            const EstimateResult& r) {
+  nlohmann::json json = {{"inliers", r.inliers}, {"error", Number(r.error)}};
+  if (!benchmark.homography) {
+    json["rotation_error"] = Number(r.rotation_error);
+    json["translation_error"] = Number(r.translation_error);
+  }
+  if (estimator.pose == PoseEstimator::kMagsac && !benchmark.homography) {
+    json["refined"] = r.refined;
+    json["refinement_points"] = r.refinement_points;
+    json["unrefined_error"] = Number(r.unrefined_error);
+  }
+  return json;
+}
+
+nlohmann::json AucJson(const PairBenchmark& benchmark, const std::vector<double>& aucs) {
+  nlohmann::json json;
+  for (size_t k = 0; k < aucs.size(); ++k) {
+    std::ostringstream key;
+    key << "auc@" << benchmark.thresholds[k];
+    json[key.str()] = 100 * aucs[k];
+  }
+  return json;
+}
+
+// The matcher-level keys ("auc_percent", "failures", per-pair "inliers", "error", ...) hold the
+// first estimator's figures (opencv unless only magsac ran); "estimators" holds each one's.
 nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<MatcherResult>& results,
-                          int resize) {
+                          const std::vector<Estimator>& estimators, int resize) {
   nlohmann::json report;
   report["benchmark"] = benchmark.name;
   report["mode"] = benchmark.homography ? "homography" : "relative_pose";
@@ -216,49 +328,89 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
   report["images"] = benchmark.image_paths;
   report["thresholds"] = benchmark.thresholds;
   report["unit"] = benchmark.unit;
+  if (!benchmark.pair_labels.empty()) {
+    report["duplicate_pairs_removed"] = benchmark.duplicate_pairs_removed;
+  }
+  for (const Estimator& e : estimators) {
+    report["estimators"].push_back({{"name", e.name}, {"description", e.description}});
+  }
   for (const MatcherResult& r : results) {
     nlohmann::json m;
     m["name"] = r.name;
     m["description"] = r.description;
-    for (size_t k = 0; k < r.aucs.size(); ++k) {
-      std::ostringstream key;
-      key << "auc@" << benchmark.thresholds[k];
-      m["auc_percent"][key.str()] = 100 * r.aucs[k];
-    }
+    m["estimator"] = estimators[0].name;
+    m["auc_percent"] = AucJson(benchmark, r.by[0].aucs);
     m["pairs"] = r.pairs.size();
     m["mean_matches"] = r.mean_matches;
-    m["failures"] = r.failures;
+    m["failures"] = r.by[0].failures;
     m["seconds_per_pair"] = r.seconds_per_pair;
-    for (const PairResult& p : r.pairs) {
-      nlohmann::json pair = {{"image0", p.image0},
-                             {"image1", p.image1},
-                             {"matches", p.matches},
-                             {"inliers", p.inliers}};
-      // JSON has no infinity: failures are null.
-      const auto number = [](double v) {
-        return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-      };
-      pair["error"] = number(p.error);
-      if (!benchmark.homography) {
-        pair["rotation_error"] = number(p.rotation_error);
-        pair["translation_error"] = number(p.translation_error);
+    for (size_t e = 0; e < estimators.size(); ++e) {
+      nlohmann::json by = {{"auc_percent", AucJson(benchmark, r.by[e].aucs)},
+                           {"failures", r.by[e].failures},
+                           {"estimation_seconds_per_pair", r.by[e].seconds_per_pair}};
+      if (estimators[e].pose == PoseEstimator::kMagsac && !benchmark.homography) {
+        by["refined_pairs"] = r.by[e].refined;
+        by["unrefined_auc_percent"] = AucJson(benchmark, r.by[e].unrefined_aucs);
       }
-      m["per_pair"].push_back(pair);
+      m["estimators"][estimators[e].name] = by;
+    }
+    for (size_t p = 0; p < r.pairs.size(); ++p) {
+      const PairResult& pair = r.pairs[p];
+      nlohmann::json json = {
+          {"image0", pair.image0}, {"image1", pair.image1}, {"matches", pair.matches}};
+      if (!benchmark.pair_labels.empty()) json["label"] = benchmark.pair_labels[p];
+      json.update(EstimateJson(benchmark, estimators[0], pair.estimates[0]));
+      for (size_t e = 0; e < estimators.size(); ++e) {
+        json["estimators"][estimators[e].name] =
+            EstimateJson(benchmark, estimators[e], pair.estimates[e]);
+      }
+      m["per_pair"].push_back(json);
     }
     report["matchers"].push_back(m);
   }
   return report;
 }
 
+std::vector<Estimator> Estimators(const std::string& which, bool homography) {
+  if (homography) return {{"ransac", "cv::findHomography RANSAC 3 px", PoseEstimator::kOpenCv}};
+  std::vector<Estimator> estimators;
+  if (which != "magsac") {
+    estimators.push_back({PoseEstimatorName(PoseEstimator::kOpenCv),
+                          "cv::findEssentialMat RANSAC 0.5 px / focal, confidence 0.99999, "
+                          "recoverPose (spec 4.3)",
+                          PoseEstimator::kOpenCv});
+  }
+  if (which != "opencv") {
+    estimators.push_back({PoseEstimatorName(PoseEstimator::kMagsac),
+                          "cv::USAC_MAGSAC (same threshold and confidence), recoverPose, then "
+                          "Ceres refinement of (R, t) on the Sampson error (Cauchy loss at the "
+                          "threshold) of the matches within 3 thresholds",
+                          PoseEstimator::kMagsac});
+  }
+  return estimators;
+}
+
 int Run(const CommandLine& cl) {
   if (!cl.positional().empty())
     throw UsageError("unexpected argument '" + cl.positional()[0] + "'");
-  if (cl.Has("scene") == cl.Has("homography")) {
-    throw UsageError("give exactly one of --scene and --homography");
+  if (cl.Has("scene") + cl.Has("homography") + cl.Has("megadepth") != 1) {
+    throw UsageError("give exactly one of --scene, --homography and --megadepth");
+  }
+  if (cl.Has("megadepth") != cl.Has("root")) {
+    throw UsageError(cl.Has("root") ? "--root is for --megadepth only"
+                                    : "--megadepth needs --root MEGADEPTH_ROOT (the folder "
+                                      "that holds Undistorted_SfM/)");
   }
   const std::string which = cl.Get("matcher", "both");
   if (which != "loflat" && which != "sift" && which != "both") {
     throw UsageError("--matcher must be loflat, sift or both, got '" + which + "'");
+  }
+  const std::string estimator = cl.Get("estimator", "opencv");
+  if (estimator != "opencv" && estimator != "magsac" && estimator != "both") {
+    throw UsageError("--estimator must be opencv, magsac or both, got '" + estimator + "'");
+  }
+  if (cl.Has("homography") && estimator != "opencv") {
+    throw UsageError("--estimator is for relative pose benchmarks (--scene, --megadepth)");
   }
   const int resize = cl.GetInt("resize", 840, 0, 8192);
   const double threshold = cl.GetDouble("threshold", -1.0, 0.0, 1.0);
@@ -281,9 +433,16 @@ int Run(const CommandLine& cl) {
                 << spec.gt_path << "' have no image file; using the " << benchmark.cameras.size()
                 << " that do\n";
     }
+  } else if (cl.Has("megadepth")) {
+    benchmark = LoadMegaDepthBenchmark(cl.Get("megadepth"), cl.Get("root"));
+    if (benchmark.duplicate_pairs_removed > 0) {
+      std::cerr << kProgram << ": note: removed " << benchmark.duplicate_pairs_removed
+                << " rows of '" << cl.Get("megadepth") << "' that repeat a pair (spec 4.4)\n";
+    }
   } else {
     benchmark = LoadHomographyBenchmark(cl.Get("homography"));
   }
+  const std::vector<Estimator> estimators = Estimators(estimator, benchmark.homography);
   std::vector<std::unique_ptr<BenchMatcher>> matchers;
   if (which != "sift") {
     LoadedModel loaded = LoadModel(cl.Get("weights"), cl.Get("config"));
@@ -305,14 +464,14 @@ int Run(const CommandLine& cl) {
 
   std::vector<MatcherResult> results;
   for (const auto& matcher : matchers) {
-    results.push_back(Evaluate(benchmark, *matcher, static_cast<size_t>(max_pairs)));
+    results.push_back(Evaluate(benchmark, *matcher, estimators, static_cast<size_t>(max_pairs)));
   }
-  PrintTable(benchmark, results, resize);
+  PrintTable(benchmark, results, estimators, resize);
   if (cl.Has("report")) {
     const std::string path = cl.Get("report");
     std::ofstream out(path);
     if (!out) throw std::runtime_error("cannot write report '" + path + "'");
-    out << ReportJson(benchmark, results, resize).dump(2) << "\n";
+    out << ReportJson(benchmark, results, estimators, resize).dump(2) << "\n";
     if (!out.flush()) throw std::runtime_error("failed writing report '" + path + "'");
   }
   return 0;
@@ -325,11 +484,18 @@ int main(int argc, char** argv) {
   using loflat::OptionSpec;
   loflat::CommandLine cl(
       loflat::kProgram,
-      "(--scene strecha:IMAGES_DIR:GT_DIR | --scene middlebury:PAR_FILE | --homography DIR) "
-      "[options]",
-      {OptionSpec{"scene", "SPEC", "calibrated scene: all image pairs i < j, relative pose AUC"},
+      "(--megadepth PAIRS.tsv --root MEGADEPTH_ROOT | --scene strecha:IMAGES_DIR:GT_DIR | "
+      "--scene middlebury:PAR_FILE | --homography DIR) [options]",
+      {OptionSpec{"megadepth", "PAIRS.tsv",
+                  "MegaDepth-1500 pair list (../shared/data/megadepth1500/pairs.tsv): its pairs, "
+                  "relative pose AUC"},
+       OptionSpec{"root", "DIR", "with --megadepth: the MegaDepth root holding Undistorted_SfM/"},
+       OptionSpec{"scene", "SPEC", "calibrated scene: all image pairs i < j, relative pose AUC"},
        OptionSpec{"homography", "DIR", "img1..imgN + H1to<k>p: pairs 1->k, corner-error AUC"},
        OptionSpec{"matcher", "NAME", "loflat, sift or both (default both)"},
+       OptionSpec{"estimator", "NAME",
+                  "relative pose: opencv (spec 4.3 RANSAC, default), magsac (MAGSAC++ and "
+                  "Sampson refinement) or both"},
        OptionSpec{"weights", "PATH", "LoFLAT weights (default: the shipped models/DEFAULT)"},
        OptionSpec{"config", "NAME", "LoFLAT preset: loflat, loflat-s, loftr (default: weights')"},
        OptionSpec{"resize", "N", "longer image side for both matchers, 0 keeps (default 840)"},

@@ -31,6 +31,8 @@ struct Options {
   std::string image_path, workspace, gt;
   std::vector<std::string> matchers;
   bool demo = false;
+  bool refine = false;
+  RefineSettings refine_settings;
   PipelineSettings pipeline;
   std::string render_tool;
 };
@@ -99,6 +101,16 @@ Options ParseOptions(const CommandLine& cl) {
   loflat.config = cl.Get("config");
   loflat.resize = cl.GetInt("resize", 0, 32, 8192);
   o.pipeline.sift_pairs = loflat.pairs.empty() ? "auto" : loflat.pairs;
+  o.refine = cl.Has("refine");
+  o.refine_settings.clear_points = cl.Has("refine_clear_points");
+  o.refine_settings.tracks.min_ncc = cl.GetDouble("refine_min_ncc", 0.8, -0.99, 1.0);
+  o.refine_settings.tracks.search_radius = cl.GetInt("refine_radius", 2, 2, 16);
+  const bool refine_option_given =
+      cl.Has("refine_clear_points") || cl.Has("refine_min_ncc") || cl.Has("refine_radius");
+  if (!o.refine && refine_option_given) throw UsageError("--refine_* options need --refine");
+  if (o.refine && std::find(o.matchers.begin(), o.matchers.end(), "loflat") == o.matchers.end()) {
+    throw UsageError("--refine refines the loflat model; use --matcher loflat or both");
+  }
   if (std::find(o.matchers.begin(), o.matchers.end(), "sift") != o.matchers.end()) {
     try {
       SiftMatcherCommand(colmap, "database.db", o.pipeline.sift_pairs);
@@ -196,6 +208,24 @@ int Run(const CommandLine& cl) {
         matcher, o.pipeline, o.image_path, (fs::path(o.workspace) / matcher).string(), std::cerr);
     report.matchers.push_back(MakeMatcherReport(run, gt.empty() ? nullptr : &gt));
     std::cerr << "[" << kProgram << "] " << Summary(report.matchers.back()) << "\n";
+    if (o.refine && matcher == "loflat") {
+      MatcherReport& unrefined = report.matchers.back();
+      if (unrefined.model_path.empty()) {
+        unrefined.warnings.push_back("--refine: no model to refine");
+        continue;
+      }
+      const RefinementRun refinement = RefineModel(o.pipeline, o.refine_settings, run,
+                                                   unrefined.model_path, o.image_path, std::cerr);
+      if (!refinement.failed_step.empty()) {
+        unrefined.warnings.push_back("--refine failed at " + refinement.failed_step +
+                                     "; the model and database are left unrefined (see " +
+                                     run.log_path + ")");
+        continue;
+      }
+      MatcherReport refined = MakeRefinedReport(unrefined, refinement, gt.empty() ? nullptr : &gt);
+      report.matchers.push_back(std::move(refined));
+      std::cerr << "[" << kProgram << "] " << Summary(report.matchers.back()) << "\n";
+    }
   }
 
   if (!gt.empty()) {
@@ -261,6 +291,15 @@ int main(int argc, char** argv) {
           OptionSpec{"weights", "FILE", "LoFLAT weights (default: the shipped models/DEFAULT)"},
           OptionSpec{"config", "NAME", "LoFLAT model preset (default: the weights' own)"},
           OptionSpec{"resize", "N", "LoFLAT matching resolution, longer side (default 840)"},
+          OptionSpec{"refine", "",
+                     "after the loflat mapper: photometric track refinement of the largest "
+                     "model, point_triangulator and bundle_adjuster (refined model in "
+                     "sparse/N, the mapper's in sparse/N_unrefined; both in the report)"},
+          OptionSpec{"refine_clear_points", "",
+                     "re-triangulate from scratch (point_triangulator --clear_points 1) instead "
+                     "of keeping the refined tracks"},
+          OptionSpec{"refine_min_ncc", "X", "NCC needed to move an observation (default 0.8)"},
+          OptionSpec{"refine_radius", "R", "search radius in pixels (default 2)"},
           OptionSpec{"camera_model", "M", "COLMAP camera model (default SIMPLE_RADIAL)"},
           OptionSpec{"single_camera", "", "one camera for all images"},
           OptionSpec{"threads", "N", "CPU threads for every step (default: all cores)"},

@@ -1,0 +1,626 @@
+#include "reconstruction/track_refinement.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/flann.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <ostream>
+#include <stdexcept>
+#include <tuple>
+
+#include "common/progress.h"
+#include "plugin/camera_models.h"
+#include "plugin/colmap_database.h"
+
+namespace loflat {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// What happened to one non-reference observation.
+enum class Outcome { kMoved, kLowTexture, kLowNcc, kSearchEdge, kOutside, kGeometry };
+
+struct ObservationOutcome {
+  uint32_t track_index = 0;
+  Outcome outcome = Outcome::kGeometry;
+  Eigen::Vector2d after = Eigen::Vector2d::Zero();
+  double ncc = 0.0;
+};
+
+struct PointOutcome {
+  bool refined = false;  // had a track of >= 2
+  bool normal_from_neighbours = false;
+  std::vector<ObservationOutcome> observations;
+};
+
+// A registered image with what the warp needs.
+struct View {
+  const ModelCamera* camera = nullptr;
+  const ModelImage* image = nullptr;
+  const cv::Mat* grey = nullptr;
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t, centre;
+  double fx = 1, fy = 1, cx = 0, cy = 0;  // pinhole part, to start the undistortion
+
+  bool Project(const Eigen::Vector3d& world, Eigen::Vector2d* pixel) const {
+    const Eigen::Vector3d cam = R * world + t;
+    if (cam.z() <= 1e-12) return false;
+    *pixel = ProjectToPixel(*camera, cam);
+    return std::isfinite(pixel->x()) && std::isfinite(pixel->y());
+  }
+
+  // World direction of the ray through `pixel`: the camera model is inverted by Newton
+  // iterations (numeric Jacobian) started at the pinhole solution.
+  bool Ray(const Eigen::Vector2d& pixel, Eigen::Vector3d* direction) const {
+    Eigen::Vector2d uv((pixel.x() - cx) / fx, (pixel.y() - cy) / fy);
+    const auto project = [this](const Eigen::Vector2d& p) {
+      return ProjectToPixel(*camera, Eigen::Vector3d(p.x(), p.y(), 1.0));
+    };
+    for (int iteration = 0; iteration < 20; ++iteration) {
+      const Eigen::Vector2d residual = project(uv) - pixel;
+      if (residual.norm() < 1e-9) break;
+      constexpr double h = 1e-7;
+      Eigen::Matrix2d J;
+      J.col(0) =
+          (project(uv + Eigen::Vector2d(h, 0)) - project(uv - Eigen::Vector2d(h, 0))) / (2 * h);
+      J.col(1) =
+          (project(uv + Eigen::Vector2d(0, h)) - project(uv - Eigen::Vector2d(0, h))) / (2 * h);
+      if (std::abs(J.determinant()) < 1e-12) return false;
+      uv -= J.inverse() * residual;
+      if (!uv.allFinite()) return false;
+    }
+    if ((project(uv) - pixel).norm() > 1e-6) return false;
+    *direction = R.transpose() * Eigen::Vector3d(uv.x(), uv.y(), 1.0);
+    return true;
+  }
+};
+
+// Keys' cubic convolution weights (a = -0.5) of the four taps around fraction t in [0, 1).
+inline void CubicWeights(float t, float w[4]) {
+  const float t2 = t * t, t3 = t2 * t;
+  w[0] = -0.5f * t3 + t2 - 0.5f * t;
+  w[1] = 1.5f * t3 - 2.5f * t2 + 1.0f;
+  w[2] = -1.5f * t3 + 2.0f * t2 + 0.5f * t;
+  w[3] = 0.5f * t3 - 0.5f * t2;
+}
+
+// Bicubic sample at COLMAP pixel coordinates (pixel centres at +0.5); false outside the image.
+// Bilinear interpolation blurs by an amount that depends on the sub-pixel phase; cubic
+// convolution is closer to the band-limited image.
+inline bool Sample(const cv::Mat& grey, double x, double y, float* value) {
+  const double ax = x - 0.5, ay = y - 0.5;
+  const double fx0 = std::floor(ax), fy0 = std::floor(ay);
+  const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
+  if (x0 < 1 || y0 < 1 || x0 + 2 >= grey.cols || y0 + 2 >= grey.rows) return false;
+  float wx[4], wy[4];
+  CubicWeights(static_cast<float>(ax - fx0), wx);
+  CubicWeights(static_cast<float>(ay - fy0), wy);
+  float sum = 0.0f;
+  for (int j = 0; j < 4; ++j) {
+    const uint8_t* row = grey.ptr<uint8_t>(y0 - 1 + j) + (x0 - 1);
+    sum += wy[j] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
+  }
+  *value = sum;
+  return true;
+}
+
+// The warp of one reference patch into one target: offsets of each patch sample from the
+// projection of the patch centre, and the zero-mean, unit-norm reference samples.
+struct Template {
+  std::vector<Eigen::Vector2d> offsets;
+  const std::vector<float>* reference = nullptr;  // zero mean, unit norm
+};
+
+// NCC of the template placed with its centre at `centre` in `grey`; false if a sample is outside.
+bool Ncc(const cv::Mat& grey, const Template& tpl, const Eigen::Vector2d& centre,
+         std::vector<float>& scratch, double* ncc) {
+  const size_t n = tpl.offsets.size();
+  scratch.resize(n);
+  double sum = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    if (!Sample(grey, centre.x() + tpl.offsets[i].x(), centre.y() + tpl.offsets[i].y(),
+                &scratch[i])) {
+      return false;
+    }
+    sum += scratch[i];
+  }
+  const double mean = sum / static_cast<double>(n);
+  double dot = 0.0, norm2 = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    const double b = scratch[i] - mean;
+    dot += (*tpl.reference)[i] * b;
+    norm2 += b * b;
+  }
+  *ncc = norm2 > 1e-9 ? dot / std::sqrt(norm2) : 0.0;
+  return true;
+}
+
+// Maximum of the least-squares quadratic through a 3x3 grid f[dy + 1][dx + 1]; false if the
+// quadratic has no maximum or it lies more than one step from the centre.
+bool QuadraticPeak(const double f[3][3], Eigen::Vector2d* peak) {
+  double gx = 0, gy = 0, hxx = 0, hyy = 0;
+  for (int k = 0; k < 3; ++k) {
+    gx += f[k][2] - f[k][0];
+    gy += f[2][k] - f[0][k];
+    hxx += f[k][2] + f[k][0] - 2.0 * f[k][1];
+    hyy += f[2][k] + f[0][k] - 2.0 * f[1][k];
+  }
+  gx /= 6.0, gy /= 6.0, hxx /= 3.0, hyy /= 3.0;
+  const double hxy = (f[2][2] - f[0][2] - f[2][0] + f[0][0]) / 4.0;
+  const double det = hxx * hyy - hxy * hxy;
+  if (!(hxx < 0.0 && det > 0.0)) return false;
+  *peak = Eigen::Vector2d(-(hyy * gx - hxy * gy) / det, -(hxx * gy - hxy * gx) / det);
+  return peak->allFinite() && peak->cwiseAbs().maxCoeff() <= 1.0;
+}
+
+// Searches `target` for the template around `start`; see the header for the rules.
+ObservationOutcome SearchTarget(const cv::Mat& target, const Template& tpl,
+                                const Eigen::Vector2d& start, const TrackRefinementOptions& o,
+                                std::vector<float>& scratch) {
+  ObservationOutcome out;
+  const int R = o.search_radius;
+  const int side = 2 * R + 1;
+  std::vector<double> scores(static_cast<size_t>(side * side));
+  int best = -1;
+  for (int dy = -R; dy <= R; ++dy) {
+    for (int dx = -R; dx <= R; ++dx) {
+      double ncc = 0.0;
+      if (!Ncc(target, tpl, start + Eigen::Vector2d(dx, dy), scratch, &ncc)) {
+        out.outcome = Outcome::kOutside;
+        return out;
+      }
+      const int index = (dy + R) * side + (dx + R);
+      scores[index] = ncc;
+      if (best < 0 || ncc > scores[best]) best = index;
+    }
+  }
+  const int bx = best % side - R, by = best / side - R;
+  if (std::abs(bx) == R || std::abs(by) == R) {
+    out.outcome = Outcome::kSearchEdge;
+    return out;
+  }
+  double f[3][3];
+  for (int j = -1; j <= 1; ++j) {
+    for (int i = -1; i <= 1; ++i) f[j + 1][i + 1] = scores[(by + j + R) * side + (bx + i + R)];
+  }
+  Eigen::Vector2d delta;
+  if (!QuadraticPeak(f, &delta)) {
+    out.outcome = Outcome::kGeometry;
+    return out;
+  }
+  Eigen::Vector2d position = start + Eigen::Vector2d(bx, by) + delta;
+  // Re-centred fits on stencils of 1/2, 1/4, ... px. The NCC peak of a finite patch is not
+  // symmetric, so a quadratic through +-1 px misplaces it by ~0.1 px even when centred on it;
+  // the error of the local quadratic model shrinks with the square of the stencil.
+  double step = 1.0;
+  for (int iteration = 0; iteration < o.subpixel_iterations; ++iteration) {
+    step *= 0.5;
+    bool inside = true;
+    for (int j = -1; j <= 1 && inside; ++j) {
+      for (int i = -1; i <= 1 && inside; ++i) {
+        inside =
+            Ncc(target, tpl, position + step * Eigen::Vector2d(i, j), scratch, &f[j + 1][i + 1]);
+      }
+    }
+    if (!inside || !QuadraticPeak(f, &delta)) break;
+    position += step * delta;
+  }
+  double ncc = 0.0;
+  if (!Ncc(target, tpl, position, scratch, &ncc)) {
+    out.outcome = Outcome::kOutside;
+    return out;
+  }
+  out.ncc = ncc;
+  out.after = position;
+  if ((position - start).cwiseAbs().maxCoeff() >= R) {
+    out.outcome = Outcome::kSearchEdge;
+  } else if (ncc < o.min_ncc) {
+    out.outcome = Outcome::kLowNcc;
+  } else {
+    out.outcome = Outcome::kMoved;
+  }
+  return out;
+}
+
+void CheckOptions(const TrackRefinementOptions& o) {
+  const auto fail = [](const std::string& what) {
+    throw std::invalid_argument("RefineTracks: " + what);
+  };
+  if (o.patch_size < 3 || o.patch_size % 2 == 0) fail("patch_size must be odd and >= 3");
+  if (o.search_radius < 2) fail("search_radius must be >= 2");
+  if (o.subpixel_iterations < 0) fail("subpixel_iterations must be >= 0");
+  if (!(o.min_ncc > -1.0 && o.min_ncc <= 1.0)) fail("min_ncc must be in (-1, 1]");
+  if (!(o.min_patch_std >= 0.0)) fail("min_patch_std must be >= 0");
+  if (o.normal_neighbours < 3) fail("normal_neighbours must be >= 3");
+  if (!(o.max_view_angle_deg > 0.0 && o.max_view_angle_deg < 90.0)) {
+    fail("max_view_angle_deg must be in (0, 90)");
+  }
+}
+
+// Normals by PCA of the k nearest 3D points (the point itself included); zero where the
+// neighbourhood is not a plane.
+std::vector<Eigen::Vector3d> NeighbourNormals(const std::vector<Eigen::Vector3d>& xyz,
+                                              const TrackRefinementOptions& o) {
+  std::vector<Eigen::Vector3d> normals(xyz.size(), Eigen::Vector3d::Zero());
+  const int k = o.normal_neighbours + 1;
+  if (static_cast<int>(xyz.size()) < k) return normals;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& p : xyz) mean += p;
+  mean /= static_cast<double>(xyz.size());
+  cv::Mat data(static_cast<int>(xyz.size()), 3, CV_32F);
+  for (size_t i = 0; i < xyz.size(); ++i) {
+    for (int c = 0; c < 3; ++c) data.at<float>(static_cast<int>(i), c) = float(xyz[i][c] - mean[c]);
+  }
+  cv::flann::Index index(data, cv::flann::KDTreeIndexParams(4));
+  cv::Mat indices, distances;
+  index.knnSearch(data, indices, distances, k, cv::flann::SearchParams(64));
+  for (size_t i = 0; i < xyz.size(); ++i) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    int count = 0;
+    for (int j = 0; j < k; ++j) {
+      const int n = indices.at<int>(static_cast<int>(i), j);
+      if (n < 0 || n >= static_cast<int>(xyz.size())) continue;
+      centroid += xyz[n];
+      ++count;
+    }
+    if (count < 4) continue;
+    centroid /= count;
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+    for (int j = 0; j < k; ++j) {
+      const int n = indices.at<int>(static_cast<int>(i), j);
+      if (n < 0 || n >= static_cast<int>(xyz.size())) continue;
+      const Eigen::Vector3d d = xyz[n] - centroid;
+      covariance += d * d.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+    const Eigen::Vector3d lambda = solver.eigenvalues();  // ascending
+    // A plane: thin in one direction, extended in two (not a line, not a blob).
+    if (lambda[1] > 1e-2 * lambda[2] && lambda[2] > 0.0 &&
+        lambda[0] < o.max_planarity_ratio * lambda[1]) {
+      normals[i] = solver.eigenvectors().col(0).normalized();
+    }
+  }
+  return normals;
+}
+
+PointOutcome RefinePoint(const ModelPoint3D& point, const Eigen::Vector3d& pca_normal,
+                         const std::map<uint32_t, View>& views, const TrackRefinementOptions& o,
+                         std::vector<float>& scratch) {
+  PointOutcome result;
+  if (point.track.size() < 2) return result;
+  result.refined = true;
+  const double cos_max = std::cos(o.max_view_angle_deg * kPi / 180.0);
+  const size_t n_obs = point.track.size();
+  std::vector<const View*> obs_views(n_obs);
+  std::vector<Eigen::Vector2d> obs_pixels(n_obs);
+  std::vector<double> errors(n_obs, std::numeric_limits<double>::infinity());
+  for (size_t i = 0; i < n_obs; ++i) {
+    const View& view = views.at(point.track[i].first);
+    obs_views[i] = &view;
+    obs_pixels[i] = view.image->points2D.at(point.track[i].second);
+    Eigen::Vector2d projected;
+    if (view.Project(point.xyz, &projected)) errors[i] = (projected - obs_pixels[i]).norm();
+  }
+  const auto reject_all = [&](Outcome outcome, size_t reference) {
+    for (size_t i = 0; i < n_obs; ++i) {
+      if (i != reference) result.observations.push_back({static_cast<uint32_t>(i), outcome});
+    }
+    return result;
+  };
+  const size_t first_best =
+      static_cast<size_t>(std::min_element(errors.begin(), errors.end()) - errors.begin());
+  if (!std::isfinite(errors[first_best])) return reject_all(Outcome::kGeometry, first_best);
+
+  const auto view_direction = [&](size_t i) {
+    return (obs_views[i]->centre - point.xyz).normalized();
+  };
+  Eigen::Vector3d normal = pca_normal;
+  size_t reference = first_best;
+  if (normal.squaredNorm() > 0.5) {
+    result.normal_from_neighbours = true;
+    double best_cos = -1.0;
+    for (size_t i = 0; i < n_obs; ++i) {
+      if (errors[i] > errors[first_best] + o.reference_tie_px) continue;
+      const double c = std::abs(normal.dot(view_direction(i)));
+      if (c > best_cos) best_cos = c, reference = i;
+    }
+  } else {
+    normal = view_direction(reference);
+  }
+  if (normal.dot(view_direction(reference)) < 0.0) normal = -normal;
+  if (normal.dot(view_direction(reference)) < cos_max)
+    return reject_all(Outcome::kGeometry, reference);
+
+  // Reference patch on the plane: pixel grid -> rays -> plane points.
+  const View& ref = *obs_views[reference];
+  const int half = o.patch_size / 2;
+  const size_t n = static_cast<size_t>(o.patch_size * o.patch_size);
+  std::vector<Eigen::Vector3d> plane_points(n);
+  std::vector<float> reference_samples(n);
+  Eigen::Vector3d centre_point;
+  size_t s = 0;
+  for (int dy = -half; dy <= half; ++dy) {
+    for (int dx = -half; dx <= half; ++dx, ++s) {
+      const Eigen::Vector2d pixel = obs_pixels[reference] + Eigen::Vector2d(dx, dy);
+      Eigen::Vector3d ray;
+      if (!ref.Ray(pixel, &ray)) return reject_all(Outcome::kGeometry, reference);
+      const double denominator = normal.dot(ray);
+      const double depth = normal.dot(point.xyz - ref.centre) / denominator;
+      if (!(std::abs(denominator) > 1e-12) || !(depth > 0.0)) {
+        return reject_all(Outcome::kGeometry, reference);
+      }
+      plane_points[s] = ref.centre + depth * ray;
+      if (!Sample(*ref.grey, pixel.x(), pixel.y(), &reference_samples[s])) {
+        return reject_all(Outcome::kOutside, reference);
+      }
+    }
+  }
+  centre_point = plane_points[n / 2];
+  double mean = 0.0;
+  for (const float v : reference_samples) mean += v;
+  mean /= static_cast<double>(n);
+  double norm2 = 0.0;
+  for (float& v : reference_samples) {
+    v = static_cast<float>(v - mean);
+    norm2 += static_cast<double>(v) * v;
+  }
+  if (std::sqrt(norm2 / static_cast<double>(n)) < std::max(o.min_patch_std, 1e-6)) {
+    return reject_all(Outcome::kLowTexture, reference);
+  }
+  const float scale = static_cast<float>(1.0 / std::sqrt(norm2));
+  for (float& v : reference_samples) v *= scale;
+
+  Template tpl;
+  tpl.reference = &reference_samples;
+  tpl.offsets.resize(n);
+  for (size_t i = 0; i < n_obs; ++i) {
+    if (i == reference) continue;
+    const View& target = *obs_views[i];
+    ObservationOutcome out;
+    out.track_index = static_cast<uint32_t>(i);
+    Eigen::Vector2d centre_pixel;
+    bool ok = normal.dot((target.centre - point.xyz).normalized()) >= cos_max &&
+              target.Project(centre_point, &centre_pixel);
+    for (size_t k = 0; k < n && ok; ++k) {
+      Eigen::Vector2d pixel;
+      ok = target.Project(plane_points[k], &pixel);
+      tpl.offsets[k] = pixel - centre_pixel;
+    }
+    if (!ok) {
+      out.outcome = Outcome::kGeometry;
+    } else {
+      out = SearchTarget(*target.grey, tpl, obs_pixels[i], o, scratch);
+      out.track_index = static_cast<uint32_t>(i);
+    }
+    result.observations.push_back(out);
+  }
+  return result;
+}
+
+}  // namespace
+
+TrackRefinementResult RefineTracks(const ColmapModel& model,
+                                   const std::map<uint32_t, cv::Mat>& grey_images,
+                                   const TrackRefinementOptions& options, std::ostream* progress) {
+  CheckOptions(options);
+  const auto start = std::chrono::steady_clock::now();
+  TrackRefinementResult result;
+  result.model = model;
+  result.stats.points = static_cast<int64_t>(model.points.size());
+
+  // Views of the images that observe a track of >= 2.
+  std::map<uint32_t, View> views;
+  for (const auto& [id, point] : model.points) {
+    if (point.track.size() < 2) continue;
+    for (const auto& [image_id, point2D_idx] : point.track) {
+      const auto image = model.images.find(image_id);
+      if (image == model.images.end() || point2D_idx >= image->second.points2D.size()) {
+        throw std::invalid_argument("RefineTracks: point " + std::to_string(id) +
+                                    " observes image " + std::to_string(image_id) +
+                                    " or its point2D " + std::to_string(point2D_idx) +
+                                    ", which the model lacks");
+      }
+      if (views.count(image_id)) continue;
+      const ModelImage& im = image->second;
+      const auto camera = model.cameras.find(im.camera_id);
+      if (camera == model.cameras.end()) {
+        throw std::invalid_argument("RefineTracks: image '" + im.name + "' has no camera " +
+                                    std::to_string(im.camera_id));
+      }
+      if (!CanProjectWithCameraModel(camera->second.model_id)) {
+        throw std::invalid_argument("RefineTracks: camera model " + camera->second.model_name +
+                                    " of image '" + im.name + "' is not supported");
+      }
+      const auto grey = grey_images.find(image_id);
+      if (grey == grey_images.end() || grey->second.type() != CV_8UC1 ||
+          static_cast<uint64_t>(grey->second.cols) != camera->second.width ||
+          static_cast<uint64_t>(grey->second.rows) != camera->second.height) {
+        throw std::invalid_argument("RefineTracks: no 8-bit grey image of camera size " +
+                                    std::to_string(camera->second.width) + "x" +
+                                    std::to_string(camera->second.height) + " for image '" +
+                                    im.name + "'");
+      }
+      View view;
+      view.camera = &camera->second;
+      view.image = &im;
+      view.grey = &grey->second;
+      view.R = im.R();
+      view.t = im.t;
+      view.centre = im.Centre();
+      const CameraModelInfo& info = CameraModelById(camera->second.model_id);
+      view.fx = camera->second.params.at(info.focal_length_idxs.front());
+      view.fy = camera->second.params.at(info.focal_length_idxs.back());
+      view.cx = camera->second.params.at(info.principal_point_idxs.at(0));
+      view.cy = camera->second.params.at(info.principal_point_idxs.at(1));
+      views.emplace(image_id, view);
+    }
+  }
+
+  std::vector<const ModelPoint3D*> points;
+  std::vector<Eigen::Vector3d> xyz;
+  points.reserve(model.points.size());
+  for (const auto& [id, point] : model.points) {
+    points.push_back(&point);
+    xyz.push_back(point.xyz);
+  }
+  const std::vector<Eigen::Vector3d> normals = NeighbourNormals(xyz, options);
+
+  std::vector<PointOutcome> outcomes(points.size());
+  std::unique_ptr<ProgressLine> line;
+  if (progress != nullptr) {
+    line = std::make_unique<ProgressLine>("[refine] tracks", static_cast<int64_t>(points.size()),
+                                          "points", *progress);
+  }
+  constexpr size_t kChunk = 4096;
+  for (size_t begin = 0; begin < points.size(); begin += kChunk) {
+    const size_t end = std::min(points.size(), begin + kChunk);
+    cv::parallel_for_(
+        cv::Range(static_cast<int>(begin), static_cast<int>(end)), [&](const cv::Range& range) {
+          std::vector<float> scratch;
+          for (int i = range.start; i < range.end; ++i) {
+            outcomes[i] = RefinePoint(*points[i], normals[i], views, options, scratch);
+          }
+        });
+    if (line) line->Update(static_cast<int64_t>(end));
+  }
+
+  TrackRefinementStats& stats = result.stats;
+  std::vector<double> shifts;
+  for (size_t p = 0; p < points.size(); ++p) {
+    const PointOutcome& outcome = outcomes[p];
+    if (!outcome.refined) continue;
+    ++stats.references;
+    ++(outcome.normal_from_neighbours ? stats.normals_from_neighbours : stats.normals_from_camera);
+    stats.observations += static_cast<int64_t>(points[p]->track.size());
+    bool moved = false;
+    for (const ObservationOutcome& obs : outcome.observations) {
+      switch (obs.outcome) {
+        case Outcome::kMoved: {
+          const auto& [image_id, point2D_idx] = points[p]->track[obs.track_index];
+          Eigen::Vector2d& position = result.model.images.at(image_id).points2D.at(point2D_idx);
+          result.updates.push_back({image_id, point2D_idx, position, obs.after, obs.ncc});
+          shifts.push_back((obs.after - position).norm());
+          position = obs.after;
+          moved = true;
+          ++stats.observations_moved;
+          break;
+        }
+        case Outcome::kLowTexture:
+          ++stats.rejected_low_texture;
+          break;
+        case Outcome::kLowNcc:
+          ++stats.rejected_low_ncc;
+          break;
+        case Outcome::kSearchEdge:
+          ++stats.rejected_search_edge;
+          break;
+        case Outcome::kOutside:
+          ++stats.rejected_outside;
+          break;
+        case Outcome::kGeometry:
+          ++stats.rejected_geometry;
+          break;
+      }
+    }
+    stats.points_refined += moved ? 1 : 0;
+  }
+  std::sort(result.updates.begin(), result.updates.end(),
+            [](const ObservationUpdate& a, const ObservationUpdate& b) {
+              return std::tie(a.image_id, a.point2D_idx) < std::tie(b.image_id, b.point2D_idx);
+            });
+  if (!shifts.empty()) {
+    double sum = 0.0;
+    for (const double s : shifts) sum += s;
+    stats.mean_shift_px = sum / static_cast<double>(shifts.size());
+    std::nth_element(shifts.begin(), shifts.begin() + shifts.size() / 2, shifts.end());
+    stats.median_shift_px = shifts[shifts.size() / 2];
+  }
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (line) line->Finish(DescribeRefinement(stats));
+  return result;
+}
+
+std::map<uint32_t, cv::Mat> LoadModelImagesGrey(const ColmapModel& model,
+                                                const std::string& image_path) {
+  std::map<uint32_t, cv::Mat> images;
+  for (const auto& [id, image] : model.images) {
+    const std::string path = (std::filesystem::path(image_path) / image.name).string();
+    if (!std::filesystem::is_regular_file(path)) {
+      throw std::runtime_error("image '" + path + "' of the model does not exist");
+    }
+    // As COLMAP and loflat_colmap_match read it: without applying the EXIF orientation.
+    cv::Mat grey = cv::imread(path, cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION);
+    if (grey.empty()) throw std::runtime_error("cannot decode image '" + path + "'");
+    const ModelCamera& camera = model.cameras.at(image.camera_id);
+    if (static_cast<uint64_t>(grey.cols) != camera.width ||
+        static_cast<uint64_t>(grey.rows) != camera.height) {
+      throw std::runtime_error("image '" + path + "' is " + std::to_string(grey.cols) + "x" +
+                               std::to_string(grey.rows) + ", its camera " +
+                               std::to_string(camera.width) + "x" + std::to_string(camera.height));
+    }
+    images.emplace(id, std::move(grey));
+  }
+  return images;
+}
+
+int WriteUpdatesToDatabase(const std::string& database_path, const ColmapModel& model,
+                           const std::vector<ObservationUpdate>& updates, bool revert) {
+  std::map<uint32_t, std::vector<const ObservationUpdate*>> by_image;
+  for (const ObservationUpdate& update : updates) by_image[update.image_id].push_back(&update);
+  ColmapDatabase db = ColmapDatabase::Open(database_path, /*create_if_missing=*/false);
+  ColmapDatabase::Transaction transaction = db.BeginTransaction();
+  for (const auto& [image_id, image_updates] : by_image) {
+    const auto image = model.images.find(image_id);
+    const std::string name = image == model.images.end() ? "?" : image->second.name;
+    const auto fail = [&](const std::string& what) {
+      throw std::runtime_error("database '" + database_path + "', image " +
+                               std::to_string(image_id) + " ('" + name + "'): " + what);
+    };
+    if (image == model.images.end()) fail("not in the model");
+    Keypoints2D keypoints = db.ReadKeypoints(image_id);
+    if (keypoints.size() != image->second.points2D.size()) {
+      fail("its keypoints row has " + std::to_string(keypoints.size()) + " keypoints, the model " +
+           std::to_string(image->second.points2D.size()) + " points2D");
+    }
+    for (const ObservationUpdate* update : image_updates) {
+      const Eigen::Vector2d& from = revert ? update->after : update->before;
+      const Eigen::Vector2d& to = revert ? update->before : update->after;
+      std::array<float, 2>& kp = keypoints.at(update->point2D_idx);
+      if (std::abs(kp[0] - from.x()) > 1e-3 || std::abs(kp[1] - from.y()) > 1e-3) {
+        fail("keypoint " + std::to_string(update->point2D_idx) + " is not where the model says");
+      }
+      kp = {static_cast<float>(to.x()), static_cast<float>(to.y())};
+    }
+    db.WriteKeypoints(image_id, keypoints);
+  }
+  transaction.Commit();
+  return static_cast<int>(by_image.size());
+}
+
+std::string DescribeRefinement(const TrackRefinementStats& s) {
+  char text[512];
+  std::snprintf(
+      text, sizeof(text),
+      "moved %lld/%lld observations of %lld/%lld points (mean %.3f px, median %.3f "
+      "px); kept: low texture %lld, low NCC %lld, search edge %lld, outside %lld, "
+      "geometry %lld; normals %lld PCA / %lld camera",
+      static_cast<long long>(s.observations_moved),
+      static_cast<long long>(s.observations - s.references),
+      static_cast<long long>(s.points_refined), static_cast<long long>(s.references),
+      s.mean_shift_px, s.median_shift_px, static_cast<long long>(s.rejected_low_texture),
+      static_cast<long long>(s.rejected_low_ncc), static_cast<long long>(s.rejected_search_edge),
+      static_cast<long long>(s.rejected_outside), static_cast<long long>(s.rejected_geometry),
+      static_cast<long long>(s.normals_from_neighbours),
+      static_cast<long long>(s.normals_from_camera));
+  return text;
+}
+
+}  // namespace loflat

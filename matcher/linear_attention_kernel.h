@@ -34,6 +34,23 @@ torch::Tensor FusedLinearAttention(const torch::Tensor& q, const torch::Tensor& 
                                    const torch::Tensor& v, int64_t heads,
                                    const LinearAttentionScales& scales);
 
+// Gradients of FusedLinearAttention's output with respect to q, k and v (float32, contiguous),
+// for `grad_out` [B, L, C]. Recomputes K V per head instead of storing it.
+struct LinearAttentionGrads {
+  torch::Tensor q, k, v;
+};
+LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,
+                                                  const torch::Tensor& q, const torch::Tensor& k,
+                                                  const torch::Tensor& v, int64_t heads,
+                                                  const LinearAttentionScales& scales);
+
+// FusedLinearAttention with autograd (the scales are constants): the trainable model's path for
+// the fine stage's many small windows, where the einsum form spends most of a training step in
+// per-window bmm dispatch forward and backward.
+torch::Tensor LinearAttentionWithGrad(const torch::Tensor& q, const torch::Tensor& k,
+                                      const torch::Tensor& v, int64_t heads,
+                                      const LinearAttentionScales& scales);
+
 // x [B, N, C], scale [C] (or any shape with C elements; positive), p >= 1; mask [B, N] bool
 // (true = valid) or undefined: invalid tokens come out zero. Returns contiguous float32.
 torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x, const torch::Tensor& scale, double p,

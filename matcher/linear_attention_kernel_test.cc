@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <stdexcept>
+#include <tuple>
 
 #include "matcher/attention.h"
 
@@ -111,6 +112,40 @@ TEST(FusedLinearAttentionTest, ReadsStridedSlicesOfAFusedProduct) {
   EXPECT_TRUE(out.is_contiguous());
   EXPECT_EQ((out - ref).abs().max().item<float>(), 0.0f);
   EXPECT_LT((out.to(torch::kFloat64) - Reference(q, k, v, 4, sc)).abs().max().item<double>(), 1e-5);
+}
+
+// Autograd through the explicit float64 reference gives the gradients to compare with.
+TEST(FusedLinearAttentionTest, BackwardMatchesAutogradOfTheReference) {
+  torch::manual_seed(10);
+  for (const bool windows : {true, false}) {
+    const int64_t b = windows ? 40 : 2, l = windows ? 25 : 37, s = windows ? 25 : 50;
+    const int64_t c = 32, heads = 4;
+    const auto q = torch::rand({b, l, c}), k = torch::rand({b, s, c});
+    const auto v = torch::randn({b, s, c}), g = torch::randn({b, l, c});
+    LinearAttentionScales sc;
+    sc.kv_scale = torch::rand({b}) + 0.01;
+    sc.k_scale = torch::rand({b}) + 0.01;
+    sc.out_scale = windows ? 1.0 : 3.0;
+    const auto q64 = q.to(torch::kFloat64).requires_grad_();
+    const auto k64 = k.to(torch::kFloat64).requires_grad_();
+    const auto v64 = v.to(torch::kFloat64).requires_grad_();
+    (Reference(q64, k64, v64, heads, sc) * g.to(torch::kFloat64)).sum().backward();
+
+    const auto qg = q.clone().requires_grad_(), kg = k.clone().requires_grad_();
+    const auto vg = v.clone().requires_grad_();
+    const auto out = LinearAttentionWithGrad(qg, kg, vg, heads, sc);
+    EXPECT_LT((out.to(torch::kFloat64) - Reference(q, k, v, heads, sc)).abs().max().item<double>(),
+              1e-4);
+    (out * g).sum().backward();
+    for (const auto& [name, mine, ref] :
+         {std::tuple{"q", qg.grad(), q64.grad()}, std::tuple{"k", kg.grad(), k64.grad()},
+          std::tuple{"v", vg.grad(), v64.grad()}}) {
+      const double scale = ref.abs().max().item<double>();
+      EXPECT_GT(scale, 0.0);
+      EXPECT_LT((mine.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-4 * scale)
+          << name << (windows ? " windows" : " long");
+    }
+  }
 }
 
 // The trainable model's feature map, op by op: relu, + eps, / scale, then FocusingFunction.

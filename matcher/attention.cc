@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "matcher/linear_attention_kernel.h"
+
 namespace loflat {
 namespace {
 
@@ -23,6 +25,23 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
   }
 }
 
+// Many short token sets (the fine stage's 5x5 windows) in float32 go through the fused kernel
+// with its hand-written backward: as einsums LibTorch runs one tiny gemm per window and head,
+// forward and backward, which dominated training steps. Long sequences (the coarse level, under
+// bf16 autocast in training) keep the einsum form, whose products are large.
+constexpr int64_t kMaxFusedTokens = 64;
+
+bool UseFusedKernel(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v) {
+  return k.size(1) <= kMaxFusedTokens && q.scalar_type() == torch::kFloat32 &&
+         k.scalar_type() == torch::kFloat32 && v.scalar_type() == torch::kFloat32 &&
+         q.device().is_cpu();
+}
+
+LinearAttentionScales UniformScales(int64_t batch, double kv_scale, double k_scale,
+                                    double out_scale, double eps) {
+  return {torch::full({batch}, kv_scale), torch::full({batch}, k_scale), out_scale, eps};
+}
+
 }  // namespace
 
 torch::Tensor SplitHeads(const torch::Tensor& x, int nhead) {
@@ -34,8 +53,15 @@ torch::Tensor LinearAttentionImpl::Attend(const torch::Tensor& q_in, const torch
                                           const torch::Tensor& kv_mask, GridSize q_grid,
                                           GridSize kv_grid) {
   CheckShapes(q_in, k_in, v_in, q_grid, kv_grid);
-  const torch::Tensor q = SplitHeads(ApplyMask(F::elu(q_in) + 1, q_mask), nhead_);
-  const torch::Tensor k = SplitHeads(ApplyMask(F::elu(k_in) + 1, kv_mask), nhead_);
+  const torch::Tensor q_feat = ApplyMask(F::elu(q_in) + 1, q_mask);
+  const torch::Tensor k_feat = ApplyMask(F::elu(k_in) + 1, kv_mask);
+  if (UseFusedKernel(q_feat, k_feat, v_in)) {
+    const auto s = static_cast<double>(v_in.size(1));
+    return LinearAttentionWithGrad(q_feat, k_feat, ApplyMask(v_in, kv_mask), nhead_,
+                                   UniformScales(q_in.size(0), 1.0 / s, 1.0, s, kEps));
+  }
+  const torch::Tensor q = SplitHeads(q_feat, nhead_);
+  const torch::Tensor k = SplitHeads(k_feat, nhead_);
   // Dividing v by S before the sum and multiplying back afterwards keeps low-precision sums in
   // range; it cancels exactly.
   const double length = static_cast<double>(v_in.size(1));
@@ -57,11 +83,11 @@ FocusedLinearAttentionImpl::FocusedLinearAttentionImpl(int d_model, int nhead,
     : nhead_(nhead), focusing_factor_(focusing_factor) {
   const int head_dim = d_model / nhead;
   scale_ = register_parameter("scale", torch::zeros({1, 1, d_model}));
-  dwc_ = register_module(
-      "dwc", torch::nn::Conv2d(torch::nn::Conv2dOptions(head_dim, head_dim, kernel_size)
-                                   .groups(head_dim)
-                                   .padding(kernel_size / 2)
-                                   .bias(true)));
+  dwc_ = register_module("dwc",
+                         torch::nn::Conv2d(torch::nn::Conv2dOptions(head_dim, head_dim, kernel_size)
+                                               .groups(head_dim)
+                                               .padding(kernel_size / 2)
+                                               .bias(true)));
 }
 
 torch::Tensor FocusedLinearAttentionImpl::FeatureMap(const torch::Tensor& x) const {
@@ -90,16 +116,24 @@ torch::Tensor FocusedLinearAttentionImpl::DepthwiseBranch(const torch::Tensor& v
       .reshape({batch, q_grid.tokens(), channels});
 }
 
-torch::Tensor FocusedLinearAttentionImpl::Attend(const torch::Tensor& q_in,
-                                                 const torch::Tensor& k_in,
-                                                 const torch::Tensor& v_in,
-                                                 const torch::Tensor& q_mask,
-                                                 const torch::Tensor& kv_mask, GridSize q_grid,
-                                                 GridSize kv_grid) {
+torch::Tensor FocusedLinearAttentionImpl::Attend(
+    const torch::Tensor& q_in, const torch::Tensor& k_in, const torch::Tensor& v_in,
+    const torch::Tensor& q_mask, const torch::Tensor& kv_mask, GridSize q_grid, GridSize kv_grid) {
   CheckShapes(q_in, k_in, v_in, q_grid, kv_grid);
   const torch::Tensor v_masked = ApplyMask(v_in, kv_mask);
-  const torch::Tensor q = SplitHeads(ApplyMask(FeatureMap(q_in), q_mask), nhead_);
-  const torch::Tensor k = SplitHeads(ApplyMask(FeatureMap(k_in), kv_mask), nhead_);
+  const torch::Tensor q_feat = ApplyMask(FeatureMap(q_in), q_mask);
+  const torch::Tensor k_feat = ApplyMask(FeatureMap(k_in), kv_mask);
+  if (UseFusedKernel(q_feat, k_feat, v_masked)) {
+    const int64_t batch = q_in.size(0);
+    const torch::Tensor inv_count =
+        kv_mask.defined() ? 1.0 / kv_mask.sum(1).clamp_min(1).to(torch::kFloat32)
+                          : torch::full({batch}, 1.0 / static_cast<double>(k_in.size(1)));
+    const torch::Tensor attended = LinearAttentionWithGrad(q_feat, k_feat, v_masked, nhead_,
+                                                           {inv_count, inv_count, 1.0, kEps});
+    return attended + DepthwiseBranch(v_masked, kv_grid, q_grid);
+  }
+  const torch::Tensor q = SplitHeads(q_feat, nhead_);
+  const torch::Tensor k = SplitHeads(k_feat, nhead_);
   const torch::Tensor v = SplitHeads(v_masked, nhead_);
 
   // Number of valid source tokens per batch element, [B, 1, 1].
@@ -108,12 +142,11 @@ torch::Tensor FocusedLinearAttentionImpl::Attend(const torch::Tensor& q_in,
           ? kv_mask.sum(1).clamp_min(1).to(q.dtype()).view({-1, 1, 1})
           : torch::full({q.size(0), 1, 1}, static_cast<double>(k_in.size(1)), q.options());
   const torch::Tensor kv =
-      torch::einsum("bshd,bshv->bhdv", {k, v}) / count.unsqueeze(-1);      // [B, h, dh, dh]
-  const torch::Tensor k_mean = k.sum(1) / count;                           // [B, h, dh]
+      torch::einsum("bshd,bshv->bhdv", {k, v}) / count.unsqueeze(-1);  // [B, h, dh, dh]
+  const torch::Tensor k_mean = k.sum(1) / count;                       // [B, h, dh]
   const torch::Tensor z = 1.0 / (torch::einsum("blhd,bhd->blh", {q, k_mean}) + kEps);
-  const torch::Tensor attended =
-      (torch::einsum("blhd,bhdv->blhv", {q, kv}) * z.unsqueeze(-1))
-          .reshape({q_in.size(0), q_in.size(1), q_in.size(2)});
+  const torch::Tensor attended = (torch::einsum("blhd,bhdv->blhv", {q, kv}) * z.unsqueeze(-1))
+                                     .reshape({q_in.size(0), q_in.size(1), q_in.size(2)});
   return attended + DepthwiseBranch(v_masked, kv_grid, q_grid);
 }
 

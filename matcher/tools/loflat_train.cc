@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "common/command_line.h"
+#include "matcher/cpu_allocator.h"
 #include "matcher/model_config.h"
 #include "matcher/threads.h"
 #include "matcher/training/trainer.h"
@@ -29,7 +30,9 @@ int main(int argc, char** argv) {
        OptionSpec{"seed", "N", "data and initialisation seed (default 66)"},
        OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
        OptionSpec{"bf16", "", "bf16 autocast for the forward pass"},
-       OptionSpec{"scene_fraction", "F", "share of pairs from synthetic 3D scenes (default 0)"}});
+       OptionSpec{"scene_fraction", "F", "share of pairs from synthetic 3D scenes (default 0)"},
+       OptionSpec{"system_allocator", "",
+                  "keep LibTorch's default CPU allocator (a fresh mmap per large tensor)"}});
   return loflat::RunTool("loflat_train", cl, [&] {
     cl.Parse(argc, argv);
     if (cl.help_requested()) {
@@ -59,6 +62,9 @@ int main(int argc, char** argv) {
     o.bf16 = cl.Has("bf16");
     o.scene_fraction = cl.GetDouble("scene_fraction", 0.0, 0.0, 1.0);
     loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
+    // Each step allocates the same large activations and gradients again; reusing them saves
+    // the page faults of fresh mmaps (cpu_allocator.h).
+    if (!cl.Has("system_allocator")) loflat::InstallCachingCpuAllocator();
     loflat::Train(o);
     return 0;
   });

@@ -211,23 +211,6 @@ std::vector<ImagePair> SelectPairs(const std::string& spec_text,
   throw std::logic_error("unhandled pairs kind");
 }
 
-// With a cache of `capacity` images, pairs go in blocks: all pairs between a block of images
-// [I] and a block [J] (each capacity / 2 images) before the next J, so every block's features
-// are computed about n / block times instead of once per pair. With room for all images this is
-// the (a, b) order.
-std::vector<ImagePair> OrderPairsForCache(std::vector<ImagePair> pairs, int num_images,
-                                          int capacity) {
-  pairs = OrderPairsForLocality(std::move(pairs));
-  if (capacity >= num_images) return pairs;
-  const int block = std::max(1, capacity / 2);
-  std::stable_sort(pairs.begin(), pairs.end(), [block](const ImagePair& x, const ImagePair& y) {
-    const int bx = static_cast<int>(x.a) / block, by = static_cast<int>(y.a) / block;
-    const int cx = static_cast<int>(x.b) / block, cy = static_cast<int>(y.b) / block;
-    return bx != by ? bx < by : cx < cy;
-  });
-  return pairs;
-}
-
 struct PendingPair {
   ImagePair pair;
   IndexPairs matches;

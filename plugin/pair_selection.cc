@@ -184,4 +184,17 @@ PairsSpec ParsePairsSpec(const std::string& spec) {
   return out;
 }
 
+std::vector<ImagePair> OrderPairsForCache(std::vector<ImagePair> pairs, int num_images,
+                                          int capacity) {
+  pairs = OrderPairsForLocality(std::move(pairs));
+  if (capacity >= num_images) return pairs;
+  const int block = std::max(1, capacity / 2);
+  std::stable_sort(pairs.begin(), pairs.end(), [block](const ImagePair& x, const ImagePair& y) {
+    const int bx = static_cast<int>(x.a) / block, by = static_cast<int>(y.a) / block;
+    const int cx = static_cast<int>(x.b) / block, cy = static_cast<int>(y.b) / block;
+    return bx != by ? bx < by : cx < cy;
+  });
+  return pairs;
+}
+
 }  // namespace loflat

@@ -46,6 +46,13 @@ std::vector<ImagePair> RetrievalPairs(const Eigen::MatrixXf& descriptors, int k)
 // bounded. Also deduplicates.
 std::vector<ImagePair> OrderPairsForLocality(std::vector<ImagePair> pairs);
 
+// For a feature cache of `capacity` images (least recently used evicted): pairs go in blocks,
+// all pairs between a block of images [I] and a block [J] (capacity / 2 images each) before the
+// next J, so each block's features are computed about n / block times instead of once per pair.
+// With room for all images this is OrderPairsForLocality's (a, b) order.
+std::vector<ImagePair> OrderPairsForCache(std::vector<ImagePair> pairs, int num_images,
+                                          int capacity);
+
 // The --pairs option: "exhaustive", "sequential" (overlap 10, quadratic, COLMAP's defaults),
 // "sequential:K", "file:PATH", "retrieval" (k 20), "retrieval:K". Throws std::invalid_argument
 // naming the option on anything else (unknown kind, K not a positive integer, empty path).

@@ -254,6 +254,19 @@ std::vector<SceneCamera> LoadGroundTruth(const GroundTruthSpec& spec,
   return cameras;
 }
 
+std::vector<SceneCamera> CamerasWithImages(const std::vector<SceneCamera>& cameras,
+                                           const std::string& image_path) {
+  std::vector<SceneCamera> kept;
+  for (const SceneCamera& camera : cameras) {
+    if (fs::is_regular_file(fs::path(image_path) / camera.name)) kept.push_back(camera);
+  }
+  if (kept.empty() && !cameras.empty()) {
+    throw std::runtime_error("none of the " + std::to_string(cameras.size()) +
+                             " ground-truth cameras has its image in '" + image_path + "'");
+  }
+  return kept;
+}
+
 StageTime RunStep(const std::string& label, const std::string& name,
                   const std::vector<std::string>& argv, const std::string& log_path,
                   std::ostream& progress, double heartbeat_s) {
@@ -387,10 +400,21 @@ PipelineRun RunMatcherPipeline(const std::string& matcher, const PipelineSetting
 
 namespace loflat {
 
-RefinementRun RefineModel(const PipelineSettings& settings, const RefineSettings& refine,
+int AutoRefineRadius(const ColmapModel& model, int matching_resize) {
+  if (matching_resize <= 0) throw std::invalid_argument("matching_resize must be positive");
+  uint64_t side = 0;
+  for (const auto& entry : model.cameras) {
+    side = std::max({side, entry.second.width, entry.second.height});
+  }
+  const double scale = static_cast<double>(side) / matching_resize;
+  return static_cast<int>(std::clamp<long>(std::lround(1.5 * scale), 2, 16));
+}
+
+RefinementRun RefineModel(const PipelineSettings& settings, const RefineSettings& refine_in,
                           const PipelineRun& run, const std::string& model_dir,
                           const std::string& image_path, std::ostream& progress) {
   using Clock = std::chrono::steady_clock;
+  RefineSettings refine = refine_in;
   RefinementRun result;
   result.model_dir = model_dir;
   result.clear_points = refine.clear_points;
@@ -409,6 +433,11 @@ RefinementRun RefineModel(const PipelineSettings& settings, const RefineSettings
   TrackRefinementResult refined;
   try {
     unrefined = ReadColmapModel(model_dir);
+    if (refine.auto_radius_resize > 0) {
+      refine.tracks.search_radius = AutoRefineRadius(unrefined, refine.auto_radius_resize);
+    }
+    progress << "[" << label << "] search radius " << refine.tracks.search_radius << " px"
+             << std::endl;
     const std::map<uint32_t, cv::Mat> images = LoadModelImagesGrey(unrefined, image_path);
     refined = RefineTracks(unrefined, images, refine.tracks, &progress);
     WriteColmapModelBinary(refined.model, input.string());

@@ -106,6 +106,13 @@ GroundTruthSpec ParseGroundTruthSpec(const std::string& spec);
 std::vector<SceneCamera> LoadGroundTruth(const GroundTruthSpec& spec,
                                          const std::string& image_path);
 
+// The cameras whose image `image_path`/<name> exists: ground truth of photos that were not given
+// to the reconstruction is not part of the experiment (templeRing's file lists 47 cameras, the
+// shared folder holds 19 of its images; counting the others as unregistered capped every AUC at
+// 171 / 1081 pairs). Throws std::runtime_error naming the folder if none is left.
+std::vector<SceneCamera> CamerasWithImages(const std::vector<SceneCamera>& cameras,
+                                           const std::string& image_path);
+
 struct StageTime {
   std::string name;  // "feature_extractor", "matching", "mapper", ...
   double seconds = 0.0;
@@ -155,7 +162,16 @@ PipelineRun RunMatcherPipeline(const std::string& matcher, const PipelineSetting
 struct RefineSettings {
   TrackRefinementOptions tracks;
   bool clear_points = false;  // point_triangulator --clear_points (default: keep the tracks)
+  // > 0: tracks.search_radius is replaced by AutoRefineRadius(model, auto_radius_resize).
+  int auto_radius_resize = 0;
 };
+
+// The search radius for matches made at `matching_resize` (longer side) on larger photos:
+// keypoints are merged in cells of 2 matching pixels, so their offsets grow with the downscale
+// s = (largest camera side) / matching_resize: max(2, round(1.5 s)), at most 16. Measured on
+// Herz-Jesus-P8 (3072 px photos, 840 px matching, s = 3.7): radius 2 left 11122 of 19316
+// observations at the search edge (AUC@1 31.2 -> 49.5 %), radius 5 4072 (-> 61.9 %).
+int AutoRefineRadius(const ColmapModel& model, int matching_resize);
 
 struct RefinementRun {
   std::string model_dir;          // the refined model, in the mapper's folder (W/sparse/N)

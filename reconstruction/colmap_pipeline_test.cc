@@ -247,6 +247,25 @@ TEST_F(PipelineTest, GroundTruthErrorsNameTheSource) {
   }
 }
 
+TEST_F(PipelineTest, GroundTruthWithoutItsImageIsLeftOut) {
+  Write("images/a.png", "x");
+  Write("images/c.png", "x");
+  std::vector<SceneCamera> cameras(3);
+  cameras[0].name = "a.png";
+  cameras[1].name = "b.png";
+  cameras[2].name = "c.png";
+  const auto kept = CamerasWithImages(cameras, (dir_ / "images").string());
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_EQ(kept[0].name, "a.png");
+  EXPECT_EQ(kept[1].name, "c.png");
+  try {
+    CamerasWithImages(cameras, (dir_ / "nowhere").string());
+    FAIL() << "no exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("none of the 3 ground-truth cameras"), std::string::npos);
+  }
+}
+
 TEST_F(PipelineTest, SiblingToolsAreFoundInTheBuildTreeThenBesideThenOnPath) {
   const std::string self = Write("build/reconstruction/loflat_reconstruct", "", true);
   EXPECT_EQ(FindSiblingTool("no_such_tool_xyz", "plugin", self), "");
@@ -412,6 +431,34 @@ TEST_F(PipelineTest, SiftPipelineOnRenderedSceneRegistersEveryImage) {
   EXPECT_EQ(back.size(), top.size());
 }
 #endif
+
+}  // namespace
+}  // namespace loflat
+
+namespace loflat {
+namespace {
+
+TEST(AutoRefineRadiusTest, FollowsTheMatchingDownscale) {
+  ColmapModel model;
+  const auto add_camera = [&](uint32_t id, uint64_t w, uint64_t h) {
+    ModelCamera camera;
+    camera.camera_id = id;
+    camera.width = w;
+    camera.height = h;
+    model.cameras[id] = camera;
+  };
+  add_camera(1, 3072, 2048);  // Strecha photos matched at 840: s = 3.66, 1.5 s = 5.49
+  EXPECT_EQ(AutoRefineRadius(model, 840), 5);
+  EXPECT_EQ(AutoRefineRadius(model, 3072), 2);  // matched at full size: 1.5 -> the floor of 2
+  add_camera(2, 2048, 6000);                    // the largest side of any camera counts
+  EXPECT_EQ(AutoRefineRadius(model, 1000), 9);
+  EXPECT_EQ(AutoRefineRadius(model, 100), 16);  // capped
+  ColmapModel small;
+  small.cameras[1].width = 640;
+  small.cameras[1].height = 480;
+  EXPECT_EQ(AutoRefineRadius(small, 840), 2);  // upscaled matching
+  EXPECT_THROW(AutoRefineRadius(small, 0), std::invalid_argument);
+}
 
 }  // namespace
 }  // namespace loflat

@@ -24,6 +24,7 @@
 #include "matcher/flops.h"
 #include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
+#include "matcher/model_loading.h"
 #include "matcher/threads.h"
 
 namespace loflat {
@@ -298,7 +299,7 @@ InferenceOptions PathOptions(const std::string& path) {
 // ---------------------------------------------------------------------------------------------
 // bf16 agreement on a synthetic pair: a smooth random texture and a translated crop of it.
 
-void ReportBf16Agreement(LoflatModel& model, int width, int height) {
+void ReportBf16Agreement(LoflatModel& model, int width, int height, bool trained) {
   torch::NoGradGuard no_grad;
   torch::manual_seed(42);
   const int64_t shift_x = 21, shift_y = 13;
@@ -317,7 +318,8 @@ void ReportBf16Agreement(LoflatModel& model, int width, int height) {
       texture.slice(2, shift_y, shift_y + height).slice(3, shift_x, shift_x + width).contiguous();
   ModelConfig& config = model->mutable_config();
   const double threshold = config.matching.threshold;
-  config.matching.threshold = 0.0;  // random weights: every mutual nearest neighbour
+  // Random weights: every mutual nearest neighbour; trained ones keep their threshold.
+  if (!trained) config.matching.threshold = 0.0;
   const auto run = [&](const std::string& path) {
     const InferenceModel fast(*model, PathOptions(path));
     return fast.MatchFeatures(fast.ExtractFeatures(i0), fast.ExtractFeatures(i1), {}, {});
@@ -340,9 +342,10 @@ void ReportBf16Agreement(LoflatModel& model, int width, int height) {
     }
     const double median = diffs.empty() ? 0.0 : Median(diffs);
     std::printf(
-        "%s vs fp32 (%s, %dx%d shifted pair, threshold 0): %lld of %lld coarse matches "
+        "%s vs fp32 (%s, %s, %dx%d shifted pair, threshold %g): %lld of %lld coarse matches "
         "identical (%.1f%%; %s has %lld), median refined-position difference %.3f px\n",
-        path.c_str(), config.name.c_str(), width, height, static_cast<long long>(same),
+        path.c_str(), config.name.c_str(), trained ? "trained weights" : "random weights", width,
+        height, config.matching.threshold, static_cast<long long>(same),
         static_cast<long long>(f32.coarse.size()),
         f32.coarse.size() ? 100.0 * same / f32.coarse.size() : 0.0, path.c_str(),
         static_cast<long long>(bf16.coarse.size()), median);
@@ -356,12 +359,14 @@ struct BenchOptions {
   int fine_matches = 1000;
   std::vector<std::string> paths;
   bool accuracy = true;
+  std::string weights;  // trained weights to time and check instead of random ones
 };
 
 void BenchConfig(const std::string& name, int width, int height, const BenchOptions& o,
                  const Peaks& peaks) {
   torch::manual_seed(0);
-  LoflatModel model(ModelConfig::Preset(name));
+  LoflatModel model =
+      o.weights.empty() ? LoflatModel(ModelConfig::Preset(name)) : LoadModel(o.weights, name).model;
   model->eval();
   const StageMacs macs = AnalyticMacs(model->config(), height, width, height, width);
   const torch::Tensor images = torch::rand({2, 1, height, width});
@@ -388,7 +393,8 @@ void BenchConfig(const std::string& name, int width, int height, const BenchOpti
         TimePath(path, model, &fast, options, images, macs, o.repeats, o.fine_matches));
   }
   PrintResults(results, peaks, o.fine_matches);
-  if (o.accuracy && peaks.conv.count(torch::kBFloat16)) ReportBf16Agreement(model, width, height);
+  if (o.accuracy && peaks.conv.count(torch::kBFloat16))
+    ReportBf16Agreement(model, width, height, !o.weights.empty());
   std::printf("peak resident memory so far: %.0f MiB (allocator cache now %.0f MiB)\n",
               PeakRssMiB(), CachingCpuAllocatorStats().cached_bytes / 1048576.0);
 }
@@ -415,6 +421,9 @@ int main(int argc, char** argv) {
        OptionSpec{"profile", "PREFIX",
                   "write a chrome trace per path to PREFIX<config>_<path>.json"},
        OptionSpec{"no_accuracy", "", "skip the bf16-vs-fp32 agreement check"},
+       OptionSpec{"weights", "FILE",
+                  "time and check these trained weights (their preset; --config may only repeat "
+                  "it) instead of random ones"},
        OptionSpec{"system_allocator", "",
                   "keep LibTorch's default CPU allocator (a fresh mmap per large tensor)"}});
   return loflat::RunTool("loflat_bench", cl, [&] {
@@ -458,8 +467,17 @@ int main(int argc, char** argv) {
     }
     if (!bf16) options.accuracy = false;
     const std::string config = cl.Get("config", "all");
-    const std::vector<std::string> configs =
+    std::vector<std::string> configs =
         config == "all" ? loflat::ModelConfig::PresetNames() : std::vector<std::string>{config};
+    options.weights = cl.Get("weights");
+    if (!options.weights.empty()) {
+      const std::string own = loflat::LoadModel(options.weights, "").model->config().name;
+      if (cl.Has("config") && config != own) {
+        throw loflat::UsageError("--config " + config + " differs from the preset of '" +
+                                 options.weights + "' (" + own + ")");
+      }
+      configs = {own};
+    }
     for (const auto& name : configs) {
       loflat::ModelConfig::Preset(name);  // validates the name before any work
     }

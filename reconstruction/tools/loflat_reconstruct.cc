@@ -105,6 +105,11 @@ Options ParseOptions(const CommandLine& cl) {
   o.refine_settings.clear_points = cl.Has("refine_clear_points");
   o.refine_settings.tracks.min_ncc = cl.GetDouble("refine_min_ncc", 0.8, -0.99, 1.0);
   o.refine_settings.tracks.search_radius = cl.GetInt("refine_radius", 2, 2, 16);
+  // Without --refine_radius it follows the matching downscale (AutoRefineRadius); 840 is
+  // loflat_colmap_match's default --resize.
+  if (!cl.Has("refine_radius")) {
+    o.refine_settings.auto_radius_resize = loflat.resize > 0 ? loflat.resize : 840;
+  }
   const bool refine_option_given =
       cl.Has("refine_clear_points") || cl.Has("refine_min_ncc") || cl.Has("refine_radius");
   if (!o.refine && refine_option_given) throw UsageError("--refine_* options need --refine");
@@ -190,9 +195,14 @@ int Run(const CommandLine& cl) {
 
   std::vector<SceneCamera> gt;
   if (!o.gt.empty()) {
-    gt = LoadGroundTruth(ParseGroundTruthSpec(o.gt), o.image_path);
-    std::cerr << "[" << kProgram << "] ground truth: " << gt.size() << " cameras from " << o.gt
-              << "\n";
+    const std::vector<SceneCamera> all = LoadGroundTruth(ParseGroundTruthSpec(o.gt), o.image_path);
+    gt = CamerasWithImages(all, o.image_path);
+    std::cerr << "[" << kProgram << "] ground truth: " << gt.size() << " cameras from " << o.gt;
+    if (gt.size() < all.size()) {
+      std::cerr << " (" << all.size() - gt.size() << " more without an image in " << o.image_path
+                << " are left out)";
+    }
+    std::cerr << "\n";
   }
 
   ReconstructionReport report;
@@ -299,7 +309,9 @@ int main(int argc, char** argv) {
                      "re-triangulate from scratch (point_triangulator --clear_points 1) instead "
                      "of keeping the refined tracks"},
           OptionSpec{"refine_min_ncc", "X", "NCC needed to move an observation (default 0.8)"},
-          OptionSpec{"refine_radius", "R", "search radius in pixels (default 2)"},
+          OptionSpec{
+              "refine_radius", "R",
+              "search radius in pixels (default: max(2, round(1.5 x photo side / --resize)))"},
           OptionSpec{"camera_model", "M", "COLMAP camera model (default SIMPLE_RADIAL)"},
           OptionSpec{"single_camera", "", "one camera for all images"},
           OptionSpec{"threads", "N", "CPU threads for every step (default: all cores)"},

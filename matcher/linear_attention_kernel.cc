@@ -59,20 +59,28 @@ LOFLAT_MULTIVERSION void AccumulateKv(const float* k, int64_t k_stride, const fl
   }
 }
 
+// num = q_t KV (dh floats); returns q_t . ksum. Inlined into the multiversioned callers, so it
+// is compiled for their instruction sets.
+inline __attribute__((always_inline)) float QueryKv(const float* qt, const float* kv,
+                                                    const float* ksum, int64_t dh, float* num) {
+  for (int64_t j = 0; j < dh; ++j) num[j] = 0.0f;
+  float den = 0.0f;
+  for (int64_t i = 0; i < dh; ++i) {
+    const float qi = qt[i];
+    den += qi * ksum[i];
+    const float* row = kv + i * dh;
+    for (int64_t j = 0; j < dh; ++j) num[j] += qi * row[j];
+  }
+  return den;
+}
+
 // out_t = out_scale * (q_t kv) / (q_t . ksum + eps) over l tokens; num holds dh floats.
 LOFLAT_MULTIVERSION void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh,
                                  const float* kv, const float* ksum, float out_scale, float eps,
                                  float* out, int64_t out_stride, float* num) {
   for (int64_t t = 0; t < l; ++t) {
     const float* qt = q + t * q_stride;
-    for (int64_t j = 0; j < dh; ++j) num[j] = 0.0f;
-    float den = 0.0f;
-    for (int64_t i = 0; i < dh; ++i) {
-      const float qi = qt[i];
-      den += qi * ksum[i];
-      const float* row = kv + i * dh;
-      for (int64_t j = 0; j < dh; ++j) num[j] += qi * row[j];
-    }
+    const float den = QueryKv(qt, kv, ksum, dh, num);
     const float f = out_scale / (den + eps);
     float* ot = out + t * out_stride;
     for (int64_t j = 0; j < dh; ++j) ot[j] = num[j] * f;
@@ -131,14 +139,7 @@ LOFLAT_MULTIVERSION void BackwardHead(const float* q, int64_t q_stride, const fl
   for (int64_t t = 0; t < l; ++t) {
     const float* qt = q + t * q_stride;
     const float* gt = g + t * g_stride;
-    for (int64_t j = 0; j < dh; ++j) num[j] = 0.0f;
-    float den = 0.0f;
-    for (int64_t i = 0; i < dh; ++i) {
-      const float qi = qt[i];
-      den += qi * ksum[i];
-      const float* row = kv + i * dh;
-      for (int64_t j = 0; j < dh; ++j) num[j] += qi * row[j];
-    }
+    float den = QueryKv(qt, kv, ksum, dh, num);
     den += eps;
     const float f = out_scale / den;
     float g_dot_out = 0.0f;

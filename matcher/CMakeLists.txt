@@ -16,6 +16,7 @@ add_library(loflat_matcher
   match_visualization.cc
   model_config.cc
   model_loading.cc
+  op_profile.cc
   pair_matcher.cc
   position_encoding.cc
   resnet_fpn.cc
@@ -25,7 +26,7 @@ add_library(loflat_matcher
 )
 target_include_directories(loflat_matcher PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_matcher PUBLIC ${TORCH_LIBRARIES} ${OpenCV_LIBS}
-                      nlohmann_json::nlohmann_json Threads::Threads)
+                      nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 # Only model_loading.cc needs it; a target-wide definition would invalidate the shared PCH.
 set_source_files_properties(model_loading.cc PROPERTIES
                             COMPILE_DEFINITIONS LOFLAT_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
@@ -64,7 +65,10 @@ if(LOFLAT_BUILD_TESTS)
     linear_attention_kernel_test.cc
     loflat_model_test.cc
     model_config_test.cc
+    op_profile_test.cc
     position_encoding_test.cc
+    resnet_fpn_test.cc
+    threads_test.cc
     weights_io_test.cc
   )
   target_link_libraries(loflat_matcher_tests PRIVATE loflat_matcher loflat_synthetic

@@ -25,16 +25,25 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
   }
 }
 
-// Many short token sets (the fine stage's 5x5 windows) in float32 go through the fused kernel
-// with its hand-written backward: as einsums LibTorch runs one tiny gemm per window and head,
-// forward and backward, which dominated training steps. Long sequences (the coarse level, under
-// bf16 autocast in training) keep the einsum form, whose products are large.
+// Many short token sets (the fine stage's 5x5 windows) go through the fused kernel with its
+// hand-written backward: as einsums LibTorch runs one tiny gemm per window and head, forward and
+// backward, which dominated training steps. The kernel computes in float32; bf16 inputs (autocast)
+// are widened, float64 (reference tests) keeps the einsum form. Long sequences (the coarse level,
+// under bf16 autocast in training) keep the einsum form, whose products are large.
 constexpr int64_t kMaxFusedTokens = 64;
 
+bool FusedKernelType(const torch::Tensor& t) {
+  return t.scalar_type() == torch::kFloat32 || t.scalar_type() == torch::kBFloat16 ||
+         t.scalar_type() == torch::kHalf;
+}
+
 bool UseFusedKernel(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v) {
-  return k.size(1) <= kMaxFusedTokens && q.scalar_type() == torch::kFloat32 &&
-         k.scalar_type() == torch::kFloat32 && v.scalar_type() == torch::kFloat32 &&
-         q.device().is_cpu();
+  return k.size(1) <= kMaxFusedTokens && FusedKernelType(q) && FusedKernelType(k) &&
+         FusedKernelType(v) && q.device().is_cpu();
+}
+
+torch::Tensor Float32(const torch::Tensor& t) {
+  return t.to(torch::kFloat32);
 }
 
 LinearAttentionScales UniformScales(int64_t batch, double kv_scale, double k_scale,
@@ -57,7 +66,8 @@ torch::Tensor LinearAttentionImpl::Attend(const torch::Tensor& q_in, const torch
   const torch::Tensor k_feat = ApplyMask(F::elu(k_in) + 1, kv_mask);
   if (UseFusedKernel(q_feat, k_feat, v_in)) {
     const auto s = static_cast<double>(v_in.size(1));
-    return LinearAttentionWithGrad(q_feat, k_feat, ApplyMask(v_in, kv_mask), nhead_,
+    return LinearAttentionWithGrad(Float32(q_feat), Float32(k_feat),
+                                   Float32(ApplyMask(v_in, kv_mask)), nhead_,
                                    UniformScales(q_in.size(0), 1.0 / s, 1.0, s, kEps));
   }
   const torch::Tensor q = SplitHeads(q_feat, nhead_);
@@ -100,10 +110,14 @@ torch::Tensor FocusedLinearAttentionImpl::DepthwiseBranch(const torch::Tensor& v
   const int64_t batch = v.size(0);
   const int64_t channels = v.size(2);
   const int64_t head_dim = channels / nhead_;
-  // [B, S, h, dh] -> [B, h, dh, Hs, Ws] -> [B*h, dh, Hs, Ws]: each head's channels as one image.
-  torch::Tensor image = v.view({batch, kv_grid.height, kv_grid.width, nhead_, head_dim})
-                            .permute({0, 3, 4, 1, 2})
-                            .reshape({batch * nhead_, head_dim, kv_grid.height, kv_grid.width});
+  // Each head's channels as one image: [B, S, h, dh] -> [B*h, Hs, Ws, dh], which is
+  // [B*h, dh, Hs, Ws] in the channels-last layout. LibTorch's depthwise kernels run 3-4x faster
+  // on it than on NCHW, forward and backward (measured here, bf16 and fp32).
+  const torch::Tensor image =
+      v.view({batch, kv_grid.height, kv_grid.width, nhead_, head_dim})
+          .permute({0, 3, 1, 2, 4})
+          .reshape({batch * nhead_, kv_grid.height, kv_grid.width, head_dim})
+          .permute({0, 3, 1, 2});
   torch::Tensor out = dwc_(image);
   if (kv_grid != q_grid) {
     out = F::interpolate(out, F::InterpolateFuncOptions()
@@ -111,8 +125,10 @@ torch::Tensor FocusedLinearAttentionImpl::DepthwiseBranch(const torch::Tensor& v
                                   .mode(torch::kBilinear)
                                   .align_corners(false));
   }
-  return out.view({batch, nhead_, head_dim, q_grid.tokens()})
-      .permute({0, 3, 1, 2})
+  // [B*h, dh, Hq, Wq] -> [B, h, L, dh] -> [B, L, C]
+  return out.permute({0, 2, 3, 1})
+      .reshape({batch, nhead_, q_grid.tokens(), head_dim})
+      .permute({0, 2, 1, 3})
       .reshape({batch, q_grid.tokens(), channels});
 }
 
@@ -128,8 +144,9 @@ torch::Tensor FocusedLinearAttentionImpl::Attend(
     const torch::Tensor inv_count =
         kv_mask.defined() ? 1.0 / kv_mask.sum(1).clamp_min(1).to(torch::kFloat32)
                           : torch::full({batch}, 1.0 / static_cast<double>(k_in.size(1)));
-    const torch::Tensor attended = LinearAttentionWithGrad(q_feat, k_feat, v_masked, nhead_,
-                                                           {inv_count, inv_count, 1.0, kEps});
+    const torch::Tensor attended =
+        LinearAttentionWithGrad(Float32(q_feat), Float32(k_feat), Float32(v_masked), nhead_,
+                                {inv_count, inv_count, 1.0, kEps});
     return attended + DepthwiseBranch(v_masked, kv_grid, q_grid);
   }
   const torch::Tensor q = SplitHeads(q_feat, nhead_);

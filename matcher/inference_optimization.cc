@@ -8,6 +8,7 @@
 #include "matcher/fine_matching.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/position_encoding.h"
+#include "matcher/resnet_fpn.h"
 
 namespace loflat {
 namespace {
@@ -65,13 +66,6 @@ torch::Tensor ApplyMask(const torch::Tensor& x, const torch::Tensor& mask) {
 torch::Tensor DropTrivialMask(const torch::Tensor& mask) {
   if (!mask.defined() || !mask.all().item<bool>()) return mask;
   return {};
-}
-
-torch::Tensor Upsample2x(const torch::Tensor& x) {  // as resnet_fpn.cc
-  return F::interpolate(x, F::InterpolateFuncOptions()
-                               .scale_factor(std::vector<double>{2.0, 2.0})
-                               .mode(torch::kBilinear)
-                               .align_corners(true));
 }
 
 }  // namespace

@@ -18,14 +18,25 @@ nn::Sequential MergeHead(int in, int out) {
                         Conv(in, out, 3));
 }
 
-torch::Tensor Upsample2x(const torch::Tensor& x) {
-  return F::interpolate(x, F::InterpolateFuncOptions()
-                               .scale_factor(std::vector<double>{2.0, 2.0})
-                               .mode(torch::kBilinear)
-                               .align_corners(true));
-}
-
 }  // namespace
+
+torch::Tensor Upsample2x(const torch::Tensor& x) {
+  // LibTorch 1.13's NCHW bilinear kernel is scalar for bf16 (measured here: 115 ms forward,
+  // 315 ms with backward, for the 8 x 96 x 60 x 80 of a training step). Its channels-last
+  // kernel is fast but accumulates bf16 gradients in bf16 (17% error), so with autograd the
+  // upsampling runs in float32 (45 ms with backward), without it channels-last (11 ms).
+  const auto options = F::InterpolateFuncOptions()
+                           .scale_factor(std::vector<double>{2.0, 2.0})
+                           .mode(torch::kBilinear)
+                           .align_corners(true);
+  if (x.requires_grad() && torch::GradMode::is_enabled()) {
+    const bool reduced = x.scalar_type() == torch::kBFloat16 || x.scalar_type() == torch::kHalf;
+    if (!reduced) return F::interpolate(x, options);
+    return F::interpolate(x.to(torch::kFloat32), options).to(x.scalar_type());
+  }
+  return F::interpolate(x.contiguous(at::MemoryFormat::ChannelsLast), options)
+      .contiguous(x.suggest_memory_format());
+}
 
 BasicBlockImpl::BasicBlockImpl(int in_dim, int out_dim, int stride) {
   conv1_ = register_module("conv1", Conv(in_dim, out_dim, 3, stride));

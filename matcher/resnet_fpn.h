@@ -25,6 +25,9 @@ struct BackboneFeatures {
   torch::Tensor fine;    // [B, block_dims[0], H/2, W/2]
 };
 
+// The FPN's 2x bilinear upsampling (align_corners, as LoFTR), in x's dtype and memory format.
+torch::Tensor Upsample2x(const torch::Tensor& x);
+
 class ResNetFpnImpl : public torch::nn::Module {
  public:
   explicit ResNetFpnImpl(const BackboneConfig& config);

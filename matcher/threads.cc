@@ -1,9 +1,10 @@
 #include "matcher/threads.h"
 
+#include <dlfcn.h>
 #include <sched.h>
 
-#include <thread>
 #include <torch/torch.h>
+#include <thread>
 
 namespace loflat {
 
@@ -21,6 +22,14 @@ int ConfigureTorchThreads(int requested) {
   const int threads = requested > 0 ? requested : AvailableCores();
   torch::set_num_threads(threads);
   return torch::get_num_threads();
+}
+
+bool ConfigureBlasThreads(int threads) {
+  using SetThreads = void (*)(int);
+  const auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  if (set == nullptr) return false;
+  set(threads);
+  return true;
 }
 
 }  // namespace loflat

@@ -7,6 +7,13 @@ namespace loflat {
 // `requested` <= 0. Returns the count in effect.
 int ConfigureTorchThreads(int requested);
 
+// Sets OpenBLAS's own thread pool to `threads` and returns true, or returns false when the
+// process's BLAS is not OpenBLAS. OpenBLAS's pthreads spin for a while after each product and
+// LibTorch's OpenMP threads after each parallel op; on few cores each stalls the other (a
+// training step here: 4.7 s with 2 BLAS threads, 3.7 s with 1). One BLAS thread avoids that
+// where the float products are small, at the price of the large ones.
+bool ConfigureBlasThreads(int threads);
+
 // Cores available to this process (CPU affinity), at least 1.
 int AvailableCores();
 

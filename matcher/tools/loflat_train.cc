@@ -13,10 +13,12 @@ int main(int argc, char** argv) {
   using loflat::OptionSpec;
   loflat::CommandLine cl(
       "loflat_train", "--data DIR --run_dir DIR [options]",
-      {OptionSpec{"data", "DIR", "photographs for homographic pairs (e.g. ../shared/data/textures)"},
+      {OptionSpec{"data", "DIR",
+                  "photographs for homographic pairs (e.g. ../shared/data/textures)"},
        OptionSpec{"run_dir", "DIR", "checkpoints, log.csv, best/last weights; resumed if present"},
        OptionSpec{"config", "NAME", "preset: loflat-s (default), loflat, loftr"},
-       OptionSpec{"init", "WEIGHTS", "start from these weights (tensors new to the preset allowed)"},
+       OptionSpec{"init", "WEIGHTS",
+                  "start from these weights (tensors new to the preset allowed)"},
        OptionSpec{"size", "WxH", "training image size, multiples of 8 (default 320x240)"},
        OptionSpec{"batch", "N", "pairs per step (default 4)"},
        OptionSpec{"lr", "LR", "peak learning rate (default 4e-4)"},
@@ -30,7 +32,12 @@ int main(int argc, char** argv) {
        OptionSpec{"seed", "N", "data and initialisation seed (default 66)"},
        OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
        OptionSpec{"bf16", "", "bf16 autocast for the forward pass"},
+       OptionSpec{"blas_threads", "N",
+                  "OpenBLAS threads (default 1: its spinning threads stall LibTorch's)"},
        OptionSpec{"scene_fraction", "F", "share of pairs from synthetic 3D scenes (default 0)"},
+       OptionSpec{"profile_steps", "N",
+                  "time N steps from the loaded state (phases and operators); writes nothing"},
+       OptionSpec{"profile_shapes", "", "with --profile_steps: operators by input shapes too"},
        OptionSpec{"system_allocator", "",
                   "keep LibTorch's default CPU allocator (a fresh mmap per large tensor)"}});
   return loflat::RunTool("loflat_train", cl, [&] {
@@ -39,8 +46,10 @@ int main(int argc, char** argv) {
       std::cout << cl.Usage();
       return 0;
     }
-    if (!cl.positional().empty()) throw loflat::UsageError("unexpected argument " + cl.positional()[0]);
-    if (!cl.Has("data") || !cl.Has("run_dir")) throw loflat::UsageError("--data and --run_dir are required");
+    if (!cl.positional().empty())
+      throw loflat::UsageError("unexpected argument " + cl.positional()[0]);
+    if (!cl.Has("data") || !cl.Has("run_dir"))
+      throw loflat::UsageError("--data and --run_dir are required");
     loflat::TrainerOptions o;
     o.data_dir = cl.Get("data");
     o.run_dir = cl.Get("run_dir");
@@ -61,7 +70,12 @@ int main(int argc, char** argv) {
     o.seed = static_cast<uint64_t>(cl.GetInt("seed", 66, 0, 2147483647));
     o.bf16 = cl.Has("bf16");
     o.scene_fraction = cl.GetDouble("scene_fraction", 0.0, 0.0, 1.0);
+    o.profile_steps = cl.GetInt("profile_steps", 0, 1, 10000);
+    o.profile_shapes = cl.Has("profile_shapes");
     loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
+    if (!loflat::ConfigureBlasThreads(cl.GetInt("blas_threads", 1, 1, 1024))) {
+      std::cerr << "loflat_train: the BLAS is not OpenBLAS; --blas_threads has no effect\n";
+    }
     // Each step allocates the same large activations and gradients again; reusing them saves
     // the page faults of fresh mmaps (cpu_allocator.h).
     if (!cl.Has("system_allocator")) loflat::InstallCachingCpuAllocator();

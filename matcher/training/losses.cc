@@ -5,23 +5,28 @@ namespace loflat {
 torch::Tensor CoarseFocalLoss(const torch::Tensor& conf, const torch::Tensor& conf_gt,
                               const torch::Tensor& mask0, const torch::Tensor& mask1,
                               const FocalLossOptions& o) {
+  // Dense sums over indicator weights: selecting the elements of each class by a boolean index
+  // would run nonzero, a gather and a scatter on all B*L*S entries, forward and backward, which
+  // cost more than the rest of the coarse level in a training step.
   const torch::Tensor p = conf.clamp(1e-6, 1 - 1e-6);
-  torch::Tensor weight = torch::ones_like(p);
+  const torch::Tensor pos = (conf_gt > 0.5).to(p.dtype());
+  const torch::Tensor neg = 1 - pos;
+  const double n_pos = pos.sum().item<double>();
+  const double n_neg = static_cast<double>(pos.numel()) - n_pos;
+  torch::Tensor pos_w = pos, neg_w = neg;
   if (mask0.defined() && mask1.defined()) {
-    weight = (mask0.unsqueeze(2) & mask1.unsqueeze(1)).to(p.dtype());
+    const torch::Tensor valid = (mask0.unsqueeze(2) & mask1.unsqueeze(1)).to(p.dtype());
+    pos_w = pos * valid;
+    neg_w = neg * valid;
   }
-  const torch::Tensor pos = conf_gt > 0.5;
-  const torch::Tensor neg = pos.logical_not();
   torch::Tensor loss = torch::zeros({}, p.options());
-  if (pos.any().item<bool>()) {
-    const torch::Tensor pp = p.index({pos});
-    const torch::Tensor term = -o.alpha * torch::pow(1 - pp, o.gamma) * torch::log(pp);
-    loss = loss + o.pos_weight * (term * weight.index({pos})).mean();
+  if (n_pos > 0) {
+    const torch::Tensor term = -o.alpha * torch::pow(1 - p, o.gamma) * torch::log(p);
+    loss = loss + o.pos_weight * (term * pos_w).sum() / n_pos;
   }
-  if (neg.any().item<bool>()) {
-    const torch::Tensor pn = p.index({neg});
-    const torch::Tensor term = -o.alpha * torch::pow(pn, o.gamma) * torch::log(1 - pn);
-    loss = loss + o.neg_weight * (term * weight.index({neg})).mean();
+  if (n_neg > 0) {
+    const torch::Tensor term = -o.alpha * torch::pow(p, o.gamma) * torch::log(1 - p);
+    loss = loss + o.neg_weight * (term * neg_w).sum() / n_neg;
   }
   return loss;
 }

@@ -26,6 +26,28 @@ TEST(CoarseFocalLoss, EqualsHandComputation) {
               1e-12);
 }
 
+// The class means by boolean selection, as the spec writes them, against the dense form.
+TEST(CoarseFocalLoss, ValueAndGradientEqualBooleanSelection) {
+  torch::manual_seed(3);
+  const torch::Tensor conf = torch::rand({2, 30, 40}, torch::kFloat64).requires_grad_();
+  const torch::Tensor gt = (torch::rand({2, 30, 40}) > 0.97).to(torch::kFloat64);
+  const torch::Tensor m0 = torch::rand({2, 30}) > 0.2, m1 = torch::rand({2, 40}) > 0.2;
+  const torch::Tensor loss = CoarseFocalLoss(conf, gt, m0, m1);
+  const torch::Tensor grad = torch::autograd::grad({loss}, {conf})[0];
+
+  const torch::Tensor p = conf.clamp(1e-6, 1 - 1e-6);
+  const torch::Tensor w = (m0.unsqueeze(2) & m1.unsqueeze(1)).to(torch::kFloat64);
+  const torch::Tensor pos = gt > 0.5, neg = pos.logical_not();
+  const torch::Tensor pp = p.index({pos}), pn = p.index({neg});
+  const torch::Tensor reference =
+      (-0.25 * (1 - pp).pow(2) * pp.log() * w.index({pos})).mean() +
+      (-0.25 * pn.pow(2) * (1 - pn).log() * w.index({neg})).mean();
+  const torch::Tensor reference_grad = torch::autograd::grad({reference}, {conf})[0];
+  EXPECT_NEAR(loss.item<double>(), reference.item<double>(), 1e-12);
+  EXPECT_LT((grad - reference_grad).abs().max().item<double>(), 1e-12);
+  EXPECT_GT(grad.abs().max().item<double>(), 0.0);
+}
+
 TEST(FineLoss, InverseStdWeightedL2OverTargetsInsideTheWindow) {
   const torch::Tensor expec = torch::tensor({{0.1, 0.2, 0.5}, {0.0, 0.0, 1.0}, {0.3, 0.3, 0.25}},
                                             torch::kFloat64);

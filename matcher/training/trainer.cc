@@ -1,5 +1,7 @@
 #include "matcher/training/trainer.h"
 
+#include <ATen/autocast_mode.h>
+#include <torch/torch.h>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -10,10 +12,10 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
-#include <ATen/autocast_mode.h>
-#include <torch/torch.h>
 
+#include "matcher/cpu_allocator.h"
 #include "matcher/loflat_model.h"
+#include "matcher/op_profile.h"
 #include "matcher/training/homography_dataset.h"
 #include "matcher/training/losses.h"
 #include "matcher/training/scene_dataset.h"
@@ -27,7 +29,9 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 std::atomic<bool> g_stop_requested{false};
-void RequestStop(int) { g_stop_requested = true; }
+void RequestStop(int) {
+  g_stop_requested = true;
+}
 
 constexpr uint64_t kValidationSeed = 0x5eed0fa1;
 constexpr double kCoarsePercent = 0.3;
@@ -119,9 +123,10 @@ StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
   const ModelConfig& config = model->config();
   constexpr int kStride = ModelConfig::kCoarseStride;
   const int64_t b = batch.image0.size(0);
-  // bf16 (when asked) for the backbone and the coarse transformer, where nearly all the work
-  // is; the dual-softmax, the losses and the fine level stay fp32, since the confidence must
-  // resolve values near 0 and 1 and the fine expectation sub-pixel offsets.
+  // bf16 (when asked) for the backbone, the coarse transformer and the fine transformer, where
+  // nearly all the work is; the dual-softmax, the losses and the fine expectation stay fp32,
+  // since the confidence must resolve values near 0 and 1 and the expectation sub-pixel offsets
+  // (the fine layers' residual sums and LayerNorms are fp32, so their outputs are too).
   BackboneFeatures both;
   CoarseTokens tokens;
   {
@@ -132,8 +137,8 @@ StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
   both.fine = both.fine.to(torch::kFloat32);
   tokens.f0 = tokens.f0.to(torch::kFloat32);
   tokens.f1 = tokens.f1.to(torch::kFloat32);
-  const torch::Tensor conf = DualSoftmaxConfidence(tokens.f0, tokens.f1, {}, {},
-                                                   config.matching.temperature);
+  const torch::Tensor conf =
+      DualSoftmaxConfidence(tokens.f0, tokens.f1, {}, {}, config.matching.temperature);
   const CoarseMatches predicted =
       ExtractCoarseMatches(conf.detach(), tokens.grid0, tokens.grid1, {}, {},
                            config.matching.threshold, config.matching.border_rm);
@@ -143,7 +148,11 @@ StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
       TrainingFineMatches(predicted, sup.matches, b, tokens.grid0.tokens(), tokens.grid1.tokens(),
                           kCoarsePercent, kPadMin);
   MatchOutput out;
-  model->RefineFine(both.fine.slice(0, 0, b), both.fine.slice(0, b), tokens, fine_matches, out);
+  {
+    const ScopedBf16Autocast autocast(bf16);
+    model->RefineFine(both.fine.slice(0, 0, b), both.fine.slice(0, b), tokens, fine_matches, out);
+  }
+  out.expec_f = out.expec_f.to(torch::kFloat32);
   const double radius_px = (config.fine.window / 2) * ModelConfig::kFineStride;
   const torch::Tensor targets = FineTargets(sup, fine_matches, tokens.grid1, kStride, radius_px);
 
@@ -169,7 +178,8 @@ Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int 
   int64_t correct = 0, predicted = 0, truth = 0;
   std::vector<double> errors;
   for (int first = 0; first < pairs; first += batch_size) {
-    const Batch batch = MakeBatch(data, kValidationSeed, first, std::min(batch_size, pairs - first));
+    const Batch batch =
+        MakeBatch(data, kValidationSeed, first, std::min(batch_size, pairs - first));
     const MatchOutput out = model->forward(batch.image0, batch.image1);
     const GridSize g0{batch.image0.size(2) / 8, batch.image0.size(3) / 8};
     const GridSize g1{batch.image1.size(2) / 8, batch.image1.size(3) / 8};
@@ -214,14 +224,10 @@ void SaveCheckpoint(const TrainerOptions& o, LoflatModel& model, torch::optim::A
   SaveWeights(*model, (tmp / "model.safetensors").string(),
               {{"config", o.config}, {"step", std::to_string(state.step)}});
   torch::save(optimizer, (tmp / "optimizer.pt").string());
-  nlohmann::json j = {{"step", state.step},
-                      {"elapsed_seconds", state.elapsed_seconds},
-                      {"best_f1", state.best_f1},
-                      {"config", o.config},
-                      {"seed", o.seed},
-                      {"batch", o.batch},
-                      {"width", o.size.width},
-                      {"height", o.size.height}};
+  nlohmann::json j = {{"step", state.step},       {"elapsed_seconds", state.elapsed_seconds},
+                      {"best_f1", state.best_f1}, {"config", o.config},
+                      {"seed", o.seed},           {"batch", o.batch},
+                      {"width", o.size.width},    {"height", o.size.height}};
   std::ofstream(tmp / "state.json") << j.dump(2) << '\n';
   // Swap in the new checkpoint; at every moment one complete checkpoint exists on disk.
   fs::remove_all(old);
@@ -263,6 +269,67 @@ std::string FormatDuration(double seconds) {
   return s.str();
 }
 
+// Steps that change nothing on disk: per-phase wall times, then the operators of all steps
+// but the first (which pays for first-touch allocations).
+void ProfileSteps(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
+                  const DataSources& data, int64_t first_step) {
+  using Ms = std::chrono::duration<double, std::milli>;
+  struct Phases {
+    double data = 0, forward = 0, backward = 0, update = 0;
+  } sum;
+  std::unique_ptr<OpProfile> profile;
+  const auto profiled_start = Clock::now();
+  auto profiled_from = profiled_start;
+  for (int i = 0; i < o.profile_steps; ++i) {
+    if (i == 1) {
+      profile = std::make_unique<OpProfile>(o.profile_shapes);
+      profiled_from = Clock::now();
+    }
+    const int64_t step = first_step + i;
+    torch::manual_seed(o.seed * 1000003ull + static_cast<uint64_t>(step));
+    const auto t0 = Clock::now();
+    const Batch batch = MakeBatch(data, o.seed, static_cast<uint64_t>(step) * o.batch, o.batch);
+    const auto t1 = Clock::now();
+    optimizer.zero_grad();
+    const StepLosses losses = ForwardLosses(model, batch, o.bf16);
+    const auto t2 = Clock::now();
+    losses.total.backward();
+    const auto t3 = Clock::now();
+    torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
+    optimizer.step();
+    const auto t4 = Clock::now();
+    const Phases p{Ms(t1 - t0).count(), Ms(t2 - t1).count(), Ms(t3 - t2).count(),
+                   Ms(t4 - t3).count()};
+    std::cerr << std::fixed << std::setprecision(0) << "profile step " << i + 1 << '/'
+              << o.profile_steps << ": data " << p.data << " ms, forward " << p.forward
+              << " ms, backward " << p.backward << " ms, clip+AdamW " << p.update << " ms\n";
+    if (i == 0 && o.profile_steps > 1) continue;
+    sum.data += p.data;
+    sum.forward += p.forward;
+    sum.backward += p.backward;
+    sum.update += p.update;
+  }
+  const int counted = std::max(1, o.profile_steps - 1);
+  const double step_ms = (sum.data + sum.forward + sum.backward + sum.update) / counted;
+  std::cout << std::fixed << std::setprecision(1) << "training step, " << o.config << ", batch "
+            << o.batch << ", " << o.size.width << 'x' << o.size.height
+            << (o.bf16 ? ", bf16 autocast" : ", fp32") << ", " << torch::get_num_threads()
+            << " threads, mean of " << counted << " steps: " << step_ms << " ms ("
+            << 1000.0 / step_ms << " it/s, " << 1000.0 * o.batch / step_ms << " pairs/s)\n  data "
+            << sum.data / counted << " ms, forward " << sum.forward / counted << " ms, backward "
+            << sum.backward / counted << " ms, clip+AdamW " << sum.update / counted << " ms\n";
+  const CachingAllocatorStats cache = CachingCpuAllocatorStats();
+  std::cout << "  large CPU blocks since start: " << cache.hits << " reused, " << cache.misses
+            << " new; " << (cache.cached_bytes >> 20) << " MiB cached, " << (cache.live_bytes >> 20)
+            << " MiB live\n";
+  if (profile) {
+    const double wall_ms = Ms(Clock::now() - profiled_from).count();
+    std::cout << "operators over " << counted << " steps (" << std::setprecision(0) << wall_ms
+              << " ms of wall time):\n";
+    PrintOpTable(std::cout, profile->Finish(), 40, wall_ms);
+  }
+}
+
 }  // namespace
 
 double LearningRate(const TrainerOptions& o, int64_t step) {
@@ -273,7 +340,7 @@ double LearningRate(const TrainerOptions& o, int64_t step) {
 }
 
 void Train(const TrainerOptions& o) {
-  fs::create_directories(o.run_dir);
+  if (o.profile_steps <= 0) fs::create_directories(o.run_dir);
   const HomographyDatasetOptions data_options = DefaultTrainingDataOptions(o.size);
   const HomographyDataset train(o.data_dir, DataSplit::kTrain, data_options);
   const HomographyDataset validation(o.data_dir, DataSplit::kValidation, data_options);
@@ -296,8 +363,8 @@ void Train(const TrainerOptions& o) {
   torch::manual_seed(o.seed);
   LoflatModel model(ModelConfig::Preset(o.config));
   model->train();
-  torch::optim::AdamW optimizer(
-      model->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  torch::optim::AdamW optimizer(model->parameters(),
+                                torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
 
   RunState state;
   if (LoadCheckpoint(o, model, optimizer, state)) {
@@ -307,6 +374,11 @@ void Train(const TrainerOptions& o) {
     allow.allow_missing = true;
     const WeightsLoadReport r = LoadWeights(*model, o.init_weights, allow);
     std::cerr << "loflat_train: initialised from " << o.init_weights << ": " << r.Summary() << '\n';
+  }
+
+  if (o.profile_steps > 0) {
+    ProfileSteps(o, model, optimizer, train_data, state.step);
+    return;
   }
 
   const fs::path log_path = fs::path(o.run_dir) / "log.csv";
@@ -365,7 +437,8 @@ void Train(const TrainerOptions& o) {
       if (v.f1 > state.best_f1) {
         state.best_f1 = v.f1;
         SaveWeights(*model, (fs::path(o.run_dir) / "best.safetensors").string(),
-                    {{"config", o.config}, {"step", std::to_string(state.step)},
+                    {{"config", o.config},
+                     {"step", std::to_string(state.step)},
                      {"val_f1", std::to_string(v.f1)}});
       }
     }
@@ -385,9 +458,9 @@ void Train(const TrainerOptions& o) {
       std::cerr << "step " << state.step << '/' << last_step << " | " << std::fixed
                 << std::setprecision(3) << rate << " it/s (" << rate * o.batch
                 << " pairs/s) | loss " << losses.total.item<double>() << " (c "
-                << losses.coarse.item<double>() << ", f " << losses.fine.item<double>()
-                << ") | lr " << std::scientific << std::setprecision(2) << lr << std::fixed
-                << " | ETA " << FormatDuration((last_step - state.step) / rate);
+                << losses.coarse.item<double>() << ", f " << losses.fine.item<double>() << ") | lr "
+                << std::scientific << std::setprecision(2) << lr << std::fixed << " | ETA "
+                << FormatDuration((last_step - state.step) / rate);
       if (validate) {
         std::cerr << std::setprecision(3) << " | val P " << v.precision << " R " << v.recall
                   << " F1 " << v.f1 << " EPE " << v.epe_px << " px";

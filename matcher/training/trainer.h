@@ -9,8 +9,8 @@
 namespace loflat {
 
 struct TrainerOptions {
-  std::string data_dir;      // photographs for homographic pairs
-  std::string run_dir;       // checkpoint/, log.csv, best.safetensors, last.safetensors
+  std::string data_dir;  // photographs for homographic pairs
+  std::string run_dir;   // checkpoint/, log.csv, best.safetensors, last.safetensors
   std::string config = "loflat-s";
   std::string init_weights;  // optional starting weights (new tensors allowed)
   cv::Size size{320, 240};
@@ -32,6 +32,10 @@ struct TrainerOptions {
   // homographic pairs, decided per element from (seed, element index); validated separately
   // into run_dir/scene_val.csv. 0 leaves the data exactly as without scenes.
   double scene_fraction = 0.0;
+  // > 0: run this many steps from the loaded state (checkpoint or init), print per-phase times
+  // and an operator profile, and write nothing (the run directory may not exist).
+  int profile_steps = 0;
+  bool profile_shapes = false;  // operators told apart by input shapes too
 };
 
 // Runs (or resumes, if run_dir/checkpoint exists) until max_steps, max_minutes or SIGINT/SIGTERM,

@@ -105,6 +105,25 @@ TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   for (const auto& dir : {data, straight, resumed}) fs::remove_all(dir);
 }
 
+TEST(Trainer, ProfileStepsReportPhasesAndOperatorsAndWriteNothing) {
+  const fs::path data = MakeDataFolder();
+  const fs::path run = TestDir("profile");
+  fs::remove_all(run);
+  TrainerOptions o = TinyRun(data, run, 4);
+  o.profile_steps = 2;
+  o.bf16 = true;
+  o.scene_fraction = 0.5;
+  testing::internal::CaptureStdout();
+  Train(o);
+  const std::string out = testing::internal::GetCapturedStdout();
+  EXPECT_NE(out.find("training step, loflat-s, batch 1, 96x64, bf16 autocast"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("backward"), std::string::npos);
+  EXPECT_NE(out.find("aten::convolution_backward"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(run));
+  fs::remove_all(data);
+}
+
 TEST(Trainer, LearningRateSchedule) {
   TrainerOptions o;
   o.lr = 1e-3;

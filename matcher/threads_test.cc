@@ -1,0 +1,36 @@
+#include "matcher/threads.h"
+
+#include <dlfcn.h>
+#include <gtest/gtest.h>
+
+namespace loflat {
+namespace {
+
+// OpenBLAS's own getter, looked up like the setter.
+int OpenBlasThreads() {
+  using GetThreads = int (*)();
+  const auto get = reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return get != nullptr ? get() : -1;
+}
+
+TEST(Threads, BlasThreadsAreSetWhenTheBlasIsOpenBlas) {
+  if (OpenBlasThreads() < 0) {
+    EXPECT_FALSE(ConfigureBlasThreads(1));
+    GTEST_SKIP() << "this binary's BLAS is not OpenBLAS";
+  }
+  const int before = OpenBlasThreads();
+  ASSERT_TRUE(ConfigureBlasThreads(1));
+  EXPECT_EQ(OpenBlasThreads(), 1);
+  ASSERT_TRUE(ConfigureBlasThreads(2));
+  EXPECT_EQ(OpenBlasThreads(), 2);
+  ConfigureBlasThreads(before);
+}
+
+TEST(Threads, TorchThreadsFollowTheRequestOrTheCores) {
+  EXPECT_GE(AvailableCores(), 1);
+  EXPECT_EQ(ConfigureTorchThreads(1), 1);
+  EXPECT_EQ(ConfigureTorchThreads(0), AvailableCores());
+}
+
+}  // namespace
+}  // namespace loflat

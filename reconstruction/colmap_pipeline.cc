@@ -256,10 +256,7 @@ std::vector<SceneCamera> LoadGroundTruth(const GroundTruthSpec& spec,
 
 std::vector<SceneCamera> CamerasWithImages(const std::vector<SceneCamera>& cameras,
                                            const std::string& image_path) {
-  std::vector<SceneCamera> kept;
-  for (const SceneCamera& camera : cameras) {
-    if (fs::is_regular_file(fs::path(image_path) / camera.name)) kept.push_back(camera);
-  }
+  const std::vector<SceneCamera> kept = CamerasWithImageFiles(WithImageDir(cameras, image_path));
   if (kept.empty() && !cameras.empty()) {
     throw std::runtime_error("none of the " + std::to_string(cameras.size()) +
                              " ground-truth cameras has its image in '" + image_path + "'");

@@ -170,7 +170,9 @@ TEST(ColmapCommands, ColmapAcceptsTheRefinementOptions) {
     const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     EXPECT_EQ(result.exit_code, 0) << argv[1] << ": " << text;
     for (const std::string& arg : argv) {
-      if (arg.rfind("--", 0) == 0) EXPECT_NE(text.find(arg + " "), std::string::npos) << arg;
+      if (arg.rfind("--", 0) == 0) {
+        EXPECT_NE(text.find(arg + " "), std::string::npos) << arg;
+      }
     }
   }
   fs::remove_all(dir);

@@ -60,11 +60,9 @@ PairBenchmark LoadSceneBenchmark(const SceneSpec& spec) {
   PairBenchmark benchmark;
   benchmark.name = FolderName(spec.gt_path, 1);
   if (benchmark.name.empty()) benchmark.name = spec.kind;
-  for (const SceneCamera& camera : all) {
-    if (fs::is_regular_file(camera.image_path)) {
-      benchmark.cameras.push_back(camera);
-      benchmark.image_paths.push_back(camera.image_path);
-    }
+  benchmark.cameras = CamerasWithImageFiles(all);
+  for (const SceneCamera& camera : benchmark.cameras) {
+    benchmark.image_paths.push_back(camera.image_path);
   }
   benchmark.cameras_without_image = static_cast<int>(all.size() - benchmark.cameras.size());
   if (benchmark.cameras.size() < 2) {

@@ -190,4 +190,20 @@ std::vector<SceneCamera> ReadMiddleburyCameras(const std::string& par_file) {
   return cameras;
 }
 
+std::vector<SceneCamera> CamerasWithImageFiles(const std::vector<SceneCamera>& cameras) {
+  std::vector<SceneCamera> kept;
+  for (const SceneCamera& camera : cameras) {
+    if (std::filesystem::is_regular_file(camera.image_path)) kept.push_back(camera);
+  }
+  return kept;
+}
+
+std::vector<SceneCamera> WithImageDir(std::vector<SceneCamera> cameras,
+                                      const std::string& image_dir) {
+  for (SceneCamera& camera : cameras) {
+    camera.image_path = (std::filesystem::path(image_dir) / camera.name).string();
+  }
+  return cameras;
+}
+
 }  // namespace loflat

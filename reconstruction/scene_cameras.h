@@ -34,4 +34,13 @@ std::vector<SceneCamera> ReadStrechaCameras(const std::string& image_dir,
 // std::runtime_error naming the file and line on malformed input or a wrong count.
 std::vector<SceneCamera> ReadMiddleburyCameras(const std::string& par_file);
 
+// The cameras whose image_path is a regular file, in their order (ground truth often covers
+// more images than a run is given).
+std::vector<SceneCamera> CamerasWithImageFiles(const std::vector<SceneCamera>& cameras);
+
+// The cameras with image_path = image_dir / name: where a run's images are, whatever folder the
+// ground truth named.
+std::vector<SceneCamera> WithImageDir(std::vector<SceneCamera> cameras,
+                                      const std::string& image_dir);
+
 }  // namespace loflat

@@ -137,6 +137,23 @@ TEST_F(SceneCamerasTest, MiddleburyErrorsNameFileAndLine) {
 }
 
 // The shared scenes: counts, sizes, and K.txt agreeing with the camera files.
+TEST_F(SceneCamerasTest, CamerasWithImageFilesKeepsThoseWhoseImageExists) {
+  std::vector<SceneCamera> cameras(3);
+  cameras[0].name = "a.png";
+  cameras[1].name = "b.png";
+  cameras[2].name = "c.png";
+  Write("gt/a.png", "x");
+  Write("gt/c.png", "x");
+  fs::create_directories(dir_ / "gt" / "b.png");  // a folder is not an image file
+  const std::vector<SceneCamera> rebased = WithImageDir(cameras, (dir_ / "gt").string());
+  EXPECT_EQ(rebased[1].image_path, (dir_ / "gt" / "b.png").string());
+  const std::vector<SceneCamera> kept = CamerasWithImageFiles(rebased);
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_EQ(kept[0].name, "a.png");
+  EXPECT_EQ(kept[1].name, "c.png");
+  EXPECT_TRUE(CamerasWithImageFiles(cameras).empty());  // empty paths name no file
+}
+
 TEST(SharedScenesTest, StrechaScenesRead) {
   for (const auto& [scene, count] : {std::pair<std::string, size_t>{"fountain-P11", 11},
                                      std::pair<std::string, size_t>{"Herz-Jesus-P8", 8}}) {

@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
        OptionSpec{"profile_steps", "N",
                   "time N steps from the loaded state (phases and operators); writes nothing"},
        OptionSpec{"profile_shapes", "", "with --profile_steps: operators by input shapes too"},
+       OptionSpec{"cache_gb", "G",
+                  "free CPU memory the caching allocator keeps for reuse (default 8)"},
        OptionSpec{"system_allocator", "",
                   "keep LibTorch's default CPU allocator (a fresh mmap per large tensor)"}});
   return loflat::RunTool("loflat_train", cl, [&] {
@@ -78,7 +80,12 @@ int main(int argc, char** argv) {
     }
     // Each step allocates the same large activations and gradients again; reusing them saves
     // the page faults of fresh mmaps (cpu_allocator.h).
-    if (!cl.Has("system_allocator")) loflat::InstallCachingCpuAllocator();
+    // The cap must hold a whole step's working set: at 2 GiB the largest blocks (the 1/2-
+    // resolution activations) were given back and faulted in again every step.
+    const double cache_gb = cl.GetDouble("cache_gb", 8.0, 0.0, 1024.0);
+    if (!cl.Has("system_allocator")) {
+      loflat::InstallCachingCpuAllocator(static_cast<int64_t>(cache_gb * (int64_t{1} << 30)));
+    }
     loflat::Train(o);
     return 0;
   });

@@ -126,53 +126,75 @@ LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, in
 //   dn_t = os g_t / d_t,  dd_t = -(g_t . out_t) / d_t,  dq_t = KV dn_t + ksum dd_t,
 //   dKV = sum_t q_t dn_t^T,  dksum = sum_t q_t dd_t,
 //   dk_s = a dKV v_s + c dksum,  dv_s = a dKV^T k_s.
-// kv and ksum hold the scaled forward values; dkv (dh^2) and dksum (dh) are zeroed here.
-LOFLAT_MULTIVERSION void BackwardHead(const float* q, int64_t q_stride, const float* k,
-                                      int64_t k_stride, const float* v, int64_t v_stride,
-                                      const float* g, int64_t g_stride, int64_t l, int64_t s,
-                                      int64_t dh, const float* kv, const float* ksum, float a,
-                                      float c, float out_scale, float eps, float* dq, float* dk,
-                                      float* dv, int64_t d_stride, float* dkv, float* dksum,
-                                      float* dn, float* num) {
+// kv and ksum hold the scaled forward values. Every inner loop is an axpy over a contiguous row
+// (products with KV and dKV go through their transposes): GCC does not vectorise float sums
+// without -ffast-math, and the dot-product form ran at about 5 GFLOP/s.
+struct BackwardScratch {
+  float *kvt, *dkv, *dkvt, *dksum, *dn, *num;  // dh^2, dh^2, dh^2, dh, dh, dh floats
+};
+
+LOFLAT_MULTIVERSION void BackwardHead(
+    const float* __restrict q, int64_t q_stride, const float* __restrict k, int64_t k_stride,
+    const float* __restrict v, int64_t v_stride, const float* __restrict g, int64_t g_stride,
+    int64_t l, int64_t s, int64_t dh, const float* __restrict kv, const float* __restrict ksum,
+    float a, float c, float out_scale, float eps, float* __restrict dq, float* __restrict dk,
+    float* __restrict dv, int64_t d_stride, const BackwardScratch& w) {
+  float* __restrict kvt = w.kvt;
+  float* __restrict dkv = w.dkv;
+  float* __restrict dkvt = w.dkvt;
+  float* __restrict dksum = w.dksum;
+  float* __restrict dn = w.dn;
+  float* __restrict num = w.num;
+  for (int64_t i = 0; i < dh; ++i) {
+    for (int64_t j = 0; j < dh; ++j) kvt[j * dh + i] = kv[i * dh + j];
+  }
   for (int64_t i = 0; i < dh * dh; ++i) dkv[i] = 0.0f;
   for (int64_t i = 0; i < dh; ++i) dksum[i] = 0.0f;
   for (int64_t t = 0; t < l; ++t) {
-    const float* qt = q + t * q_stride;
-    const float* gt = g + t * g_stride;
+    const float* __restrict qt = q + t * q_stride;
+    const float* __restrict gt = g + t * g_stride;
     float den = QueryKv(qt, kv, ksum, dh, num);
     den += eps;
     const float f = out_scale / den;
     float g_dot_out = 0.0f;
     for (int64_t j = 0; j < dh; ++j) {
       dn[j] = gt[j] * f;
-      g_dot_out += gt[j] * num[j] * f;
+      g_dot_out += gt[j] * num[j];
     }
-    const float dd = -g_dot_out / den;
-    float* dqt = dq + t * d_stride;
+    const float dd = -g_dot_out * f / den;
+    float* __restrict dqt = dq + t * d_stride;
+    for (int64_t i = 0; i < dh; ++i) dqt[i] = ksum[i] * dd;
+    for (int64_t j = 0; j < dh; ++j) {
+      const float dnj = dn[j];
+      const float* __restrict col = kvt + j * dh;
+      for (int64_t i = 0; i < dh; ++i) dqt[i] += dnj * col[i];
+    }
+    for (int64_t i = 0; i < dh; ++i) dksum[i] += qt[i] * dd;
     for (int64_t i = 0; i < dh; ++i) {
-      const float* row = kv + i * dh;
-      float acc = ksum[i] * dd;
-      for (int64_t j = 0; j < dh; ++j) acc += row[j] * dn[j];
-      dqt[i] = acc;
       const float qi = qt[i];
-      dksum[i] += qi * dd;
-      float* drow = dkv + i * dh;
+      float* __restrict drow = dkv + i * dh;
       for (int64_t j = 0; j < dh; ++j) drow[j] += qi * dn[j];
     }
   }
+  for (int64_t i = 0; i < dh; ++i) {
+    for (int64_t j = 0; j < dh; ++j) dkvt[j * dh + i] = dkv[i * dh + j];
+  }
   for (int64_t t = 0; t < s; ++t) {
-    const float* kt = k + t * k_stride;
-    const float* vt = v + t * v_stride;
-    float* dkt = dk + t * d_stride;
-    float* dvt = dv + t * d_stride;
+    const float* __restrict kt = k + t * k_stride;
+    const float* __restrict vt = v + t * v_stride;
+    float* __restrict dkt = dk + t * d_stride;
+    float* __restrict dvt = dv + t * d_stride;
+    for (int64_t i = 0; i < dh; ++i) dkt[i] = c * dksum[i];
+    for (int64_t j = 0; j < dh; ++j) {
+      const float avj = a * vt[j];
+      const float* __restrict col = dkvt + j * dh;
+      for (int64_t i = 0; i < dh; ++i) dkt[i] += avj * col[i];
+    }
     for (int64_t j = 0; j < dh; ++j) dvt[j] = 0.0f;
     for (int64_t i = 0; i < dh; ++i) {
-      const float* drow = dkv + i * dh;
-      float acc = 0.0f;
-      for (int64_t j = 0; j < dh; ++j) acc += drow[j] * vt[j];
-      dkt[i] = a * acc + c * dksum[i];
-      const float ki = a * kt[i];
-      for (int64_t j = 0; j < dh; ++j) dvt[j] += drow[j] * ki;
+      const float aki = a * kt[i];
+      const float* __restrict drow = dkv + i * dh;
+      for (int64_t j = 0; j < dh; ++j) dvt[j] += aki * drow[j];
     }
   }
 }
@@ -257,7 +279,10 @@ LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,
   const int64_t grain = std::max<int64_t>(1, 2048 / std::max<int64_t>(1, (s + l) * dh * dh));
   at::parallel_for(0, batch * heads, grain, [&](int64_t begin, int64_t end) {
     const auto n2 = static_cast<size_t>(dh * dh), n1 = static_cast<size_t>(dh);
-    std::vector<float> kv(n2), ksum(n1), dkv(n2), dksum(n1), dn(n1), num(n1);
+    std::vector<float> kv(n2), ksum(n1), scratch(3 * n2 + 3 * n1);
+    const BackwardScratch w{
+        scratch.data(),          scratch.data() + n2,          scratch.data() + 2 * n2,
+        scratch.data() + 3 * n2, scratch.data() + 3 * n2 + n1, scratch.data() + 3 * n2 + 2 * n1};
     for (int64_t task = begin; task < end; ++task) {
       const int64_t b = task / heads, h = task % heads;
       const float* kb = kp + b * k.stride(0) + h * dh;
@@ -271,7 +296,7 @@ LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,
       BackwardHead(qp + b * q.stride(0) + h * dh, q.stride(1), kb, k.stride(1), vb, v.stride(1),
                    gp + b * g.stride(0) + h * dh, g.stride(1), l, s, dh, kv.data(), ksum.data(), a,
                    cs, out_scale, eps, dqp + b * l * c + h * dh, dkp + b * s * c + h * dh,
-                   dvp + b * s * c + h * dh, c, dkv.data(), dksum.data(), dn.data(), num.data());
+                   dvp + b * s * c + h * dh, c, w);
     }
   });
   return grads;

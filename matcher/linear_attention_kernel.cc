@@ -43,10 +43,19 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
 #define LOFLAT_MULTIVERSION
 #endif
 
+// The per-head loops are templates on the head size: kDh > 0 fixes it at compile time, 0 reads
+// it from the argument. 32-wide heads (the loflat coarse transformer) are specialised: measured
+// 1.25x faster forward and 1.7x backward there; 16-wide ones ran 1.5x slower backward fully
+// unrolled and keep the general loops. Always inlined into the multiversioned instantiations
+// below, so that they are compiled for each instruction set.
+#define LOFLAT_INLINE inline __attribute__((always_inline))
+
 // kv[i][j] += sum_t k_t[i] v_t[j], ksum[i] += sum_t k_t[i] over s tokens.
-LOFLAT_MULTIVERSION void AccumulateKv(const float* k, int64_t k_stride, const float* v,
-                                      int64_t v_stride, int64_t s, int64_t dh, float* kv,
-                                      float* ksum) {
+template <int64_t kDh>
+LOFLAT_INLINE void AccumulateKvBody(const float* k, int64_t k_stride, const float* v,
+                                    int64_t v_stride, int64_t s, int64_t dh_arg, float* kv,
+                                    float* ksum) {
+  const int64_t dh = kDh > 0 ? kDh : dh_arg;
   for (int64_t t = 0; t < s; ++t) {
     const float* kt = k + t * k_stride;
     const float* vt = v + t * v_stride;
@@ -61,8 +70,8 @@ LOFLAT_MULTIVERSION void AccumulateKv(const float* k, int64_t k_stride, const fl
 
 // num = q_t KV (dh floats); returns q_t . ksum. Inlined into the multiversioned callers, so it
 // is compiled for their instruction sets.
-inline __attribute__((always_inline)) float QueryKv(const float* qt, const float* kv,
-                                                    const float* ksum, int64_t dh, float* num) {
+LOFLAT_INLINE float QueryKv(const float* qt, const float* kv, const float* ksum, int64_t dh,
+                            float* num) {
   for (int64_t j = 0; j < dh; ++j) num[j] = 0.0f;
   float den = 0.0f;
   for (int64_t i = 0; i < dh; ++i) {
@@ -75,9 +84,11 @@ inline __attribute__((always_inline)) float QueryKv(const float* qt, const float
 }
 
 // out_t = out_scale * (q_t kv) / (q_t . ksum + eps) over l tokens; num holds dh floats.
-LOFLAT_MULTIVERSION void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh,
-                                 const float* kv, const float* ksum, float out_scale, float eps,
-                                 float* out, int64_t out_stride, float* num) {
+template <int64_t kDh>
+LOFLAT_INLINE void ApplyKvBody(const float* q, int64_t q_stride, int64_t l, int64_t dh_arg,
+                               const float* kv, const float* ksum, float out_scale, float eps,
+                               float* out, int64_t out_stride, float* num) {
+  const int64_t dh = kDh > 0 ? kDh : dh_arg;
   for (int64_t t = 0; t < l; ++t) {
     const float* qt = q + t * q_stride;
     const float den = QueryKv(qt, kv, ksum, dh, num);
@@ -133,12 +144,14 @@ struct BackwardScratch {
   float *kvt, *dkv, *dkvt, *dksum, *dn, *num;  // dh^2, dh^2, dh^2, dh, dh, dh floats
 };
 
-LOFLAT_MULTIVERSION void BackwardHead(
+template <int64_t kDh>
+LOFLAT_INLINE void BackwardHeadBody(
     const float* __restrict q, int64_t q_stride, const float* __restrict k, int64_t k_stride,
     const float* __restrict v, int64_t v_stride, const float* __restrict g, int64_t g_stride,
-    int64_t l, int64_t s, int64_t dh, const float* __restrict kv, const float* __restrict ksum,
+    int64_t l, int64_t s, int64_t dh_arg, const float* __restrict kv, const float* __restrict ksum,
     float a, float c, float out_scale, float eps, float* __restrict dq, float* __restrict dk,
     float* __restrict dv, int64_t d_stride, const BackwardScratch& w) {
+  const int64_t dh = kDh > 0 ? kDh : dh_arg;
   float* __restrict kvt = w.kvt;
   float* __restrict dkv = w.dkv;
   float* __restrict dkvt = w.dkvt;
@@ -197,6 +210,56 @@ LOFLAT_MULTIVERSION void BackwardHead(
       for (int64_t j = 0; j < dh; ++j) dvt[j] += aki * drow[j];
     }
   }
+}
+
+// Instantiations for head size 32 and any, each multiversioned, and their dispatchers.
+#define LOFLAT_ACCUMULATE_KV_ARGS                                                            \
+  const float *k, int64_t k_stride, const float *v, int64_t v_stride, int64_t s, int64_t dh, \
+      float *kv, float *ksum
+LOFLAT_MULTIVERSION void AccumulateKv32(LOFLAT_ACCUMULATE_KV_ARGS) {
+  AccumulateKvBody<32>(k, k_stride, v, v_stride, s, dh, kv, ksum);
+}
+LOFLAT_MULTIVERSION void AccumulateKvAny(LOFLAT_ACCUMULATE_KV_ARGS) {
+  AccumulateKvBody<0>(k, k_stride, v, v_stride, s, dh, kv, ksum);
+}
+void AccumulateKv(LOFLAT_ACCUMULATE_KV_ARGS) {
+  if (dh == 32) return AccumulateKv32(k, k_stride, v, v_stride, s, dh, kv, ksum);
+  AccumulateKvAny(k, k_stride, v, v_stride, s, dh, kv, ksum);
+}
+
+#define LOFLAT_APPLY_KV_ARGS                                                                   \
+  const float *q, int64_t q_stride, int64_t l, int64_t dh, const float *kv, const float *ksum, \
+      float out_scale, float eps, float *out, int64_t out_stride, float *num
+#define LOFLAT_APPLY_KV_CALL q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num
+LOFLAT_MULTIVERSION void ApplyKv32(LOFLAT_APPLY_KV_ARGS) {
+  ApplyKvBody<32>(LOFLAT_APPLY_KV_CALL);
+}
+LOFLAT_MULTIVERSION void ApplyKvAny(LOFLAT_APPLY_KV_ARGS) {
+  ApplyKvBody<0>(LOFLAT_APPLY_KV_CALL);
+}
+void ApplyKv(LOFLAT_APPLY_KV_ARGS) {
+  if (dh == 32) return ApplyKv32(LOFLAT_APPLY_KV_CALL);
+  ApplyKvAny(LOFLAT_APPLY_KV_CALL);
+}
+
+#define LOFLAT_BACKWARD_ARGS                                                                      \
+  const float *__restrict q, int64_t q_stride, const float *__restrict k, int64_t k_stride,       \
+      const float *__restrict v, int64_t v_stride, const float *__restrict g, int64_t g_stride,   \
+      int64_t l, int64_t s, int64_t dh, const float *__restrict kv, const float *__restrict ksum, \
+      float a, float c, float out_scale, float eps, float *__restrict dq, float *__restrict dk,   \
+      float *__restrict dv, int64_t d_stride, const BackwardScratch &w
+#define LOFLAT_BACKWARD_CALL                                                                    \
+  q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum, a, c, out_scale, eps, \
+      dq, dk, dv, d_stride, w
+LOFLAT_MULTIVERSION void BackwardHead32(LOFLAT_BACKWARD_ARGS) {
+  BackwardHeadBody<32>(LOFLAT_BACKWARD_CALL);
+}
+LOFLAT_MULTIVERSION void BackwardHeadAny(LOFLAT_BACKWARD_ARGS) {
+  BackwardHeadBody<0>(LOFLAT_BACKWARD_CALL);
+}
+void BackwardHead(LOFLAT_BACKWARD_ARGS) {
+  if (dh == 32) return BackwardHead32(LOFLAT_BACKWARD_CALL);
+  BackwardHeadAny(LOFLAT_BACKWARD_CALL);
 }
 
 }  // namespace

@@ -117,9 +117,11 @@ TEST(FusedLinearAttentionTest, ReadsStridedSlicesOfAFusedProduct) {
 // Autograd through the explicit float64 reference gives the gradients to compare with.
 TEST(FusedLinearAttentionTest, BackwardMatchesAutogradOfTheReference) {
   torch::manual_seed(10);
-  for (const bool windows : {true, false}) {
+  // Head sizes 8 (general loops), 16 and 32 (compile-time specialisations), forward and backward.
+  for (const auto& [windows, heads] : {std::pair{true, 8}, std::pair{true, 4}, std::pair{true, 2},
+                                       std::pair{false, 8}, std::pair{false, 2}}) {
     const int64_t b = windows ? 40 : 2, l = windows ? 25 : 37, s = windows ? 25 : 50;
-    const int64_t c = 32, heads = 4;
+    const int64_t c = 64;
     const auto q = torch::rand({b, l, c}), k = torch::rand({b, s, c});
     const auto v = torch::randn({b, s, c}), g = torch::randn({b, l, c});
     LinearAttentionScales sc;
@@ -143,7 +145,7 @@ TEST(FusedLinearAttentionTest, BackwardMatchesAutogradOfTheReference) {
       const double scale = ref.abs().max().item<double>();
       EXPECT_GT(scale, 0.0);
       EXPECT_LT((mine.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-4 * scale)
-          << name << (windows ? " windows" : " long");
+          << name << (windows ? " windows, " : " long, ") << heads << " heads";
     }
   }
 }

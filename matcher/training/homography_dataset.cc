@@ -1,30 +1,11 @@
 #include "matcher/training/homography_dataset.h"
 
 #include <algorithm>
-#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
 
 namespace loflat {
 namespace {
-
-uint64_t Fnv1a(const std::string& text) {
-  uint64_t hash = 1469598103934665603ull;
-  for (const unsigned char c : text) {
-    hash ^= c;
-    hash *= 1099511628211ull;
-  }
-  return hash;
-}
-
-bool IsImageFile(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  for (const char* known : {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".tif", ".tiff"}) {
-    if (ext == known) return true;
-  }
-  return false;
-}
 
 // Uniform integer in [lo, hi] from the raw generator (portable across standard libraries).
 int UniformInt(std::mt19937& rng, int lo, int hi) {
@@ -32,8 +13,6 @@ int UniformInt(std::mt19937& rng, int lo, int hi) {
 }
 
 }  // namespace
-
-bool IsValidationFile(const std::string& relative_path) { return Fnv1a(relative_path) % 20 == 0; }
 
 HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size) {
   HomographyDatasetOptions o;
@@ -50,24 +29,12 @@ HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size) {
 HomographyDataset::HomographyDataset(const std::string& root, DataSplit split,
                                      HomographyDatasetOptions options)
     : options_(std::move(options)) {
-  std::error_code ec;
-  if (!std::filesystem::is_directory(root, ec)) {
-    throw std::runtime_error("training data folder '" + root + "' does not exist");
-  }
-  std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::recursive_directory_iterator(root)) {
-    if (!entry.is_regular_file() || !IsImageFile(entry.path())) continue;
-    const std::string relative = std::filesystem::relative(entry.path(), root).generic_string();
-    if (IsValidationFile(relative) == (split == DataSplit::kValidation)) files.push_back(entry.path());
-  }
-  std::sort(files.begin(), files.end());
-  for (const auto& file : files) {
-    cv::Mat image = cv::imread(file.string(), cv::IMREAD_GRAYSCALE);
+  for (const std::string& file : SplitImageFiles(root, split)) {
+    cv::Mat image = cv::imread(file, cv::IMREAD_GRAYSCALE);
     if (!image.empty()) sources_.push_back(std::move(image));  // unreadable files are skipped
   }
   if (sources_.empty()) {
-    throw std::runtime_error("no readable image of the " +
-                             std::string(split == DataSplit::kTrain ? "training" : "validation") +
+    throw std::runtime_error("no readable image of the " + std::string(SplitName(split)) +
                              " split under '" + root + "'");
   }
 }
@@ -87,9 +54,8 @@ HomographySample HomographyDataset::Sample(uint64_t seed, uint64_t index) const 
     const int x = UniformInt(rng, 0, source.cols - crop.width);
     const int y = UniformInt(rng, 0, source.rows - crop.height);
     try {
-      const HomographyPair pair =
-          MakeHomographyPair(source(cv::Rect(x, y, crop.width, crop.height)), options_.size,
-                             options_.sampling, rng);
+      const HomographyPair pair = MakeHomographyPair(
+          source(cv::Rect(x, y, crop.width, crop.height)), options_.size, options_.sampling, rng);
       HomographySample sample;
       sample.image0 = ApplyPhotometric(pair.image0, options_.photometric, rng);
       sample.image1 = ApplyPhotometric(pair.image1, options_.photometric, rng);

@@ -8,14 +8,9 @@
 #include <vector>
 
 #include "matcher/homography_pair.h"
+#include "matcher/training/photo_split.h"
 
 namespace loflat {
-
-enum class DataSplit { kTrain, kValidation };
-
-// Files are assigned to a split by a hash of their path relative to the data folder (1 in 20
-// goes to validation), so the split never changes as files are added.
-bool IsValidationFile(const std::string& relative_path);
 
 struct HomographySample {
   cv::Mat image0, image1;  // CV_8UC1

@@ -1,21 +1,9 @@
 #include "matcher/training/scene_dataset.h"
 
-#include <algorithm>
-#include <filesystem>
 #include <stdexcept>
 
 namespace loflat {
 namespace {
-
-bool IsImageFile(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* known : {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".tif", ".tiff"}) {
-    if (ext == known) return true;
-  }
-  return false;
-}
 
 uint64_t Next64(std::mt19937& rng) {
   const uint64_t hi = rng();
@@ -42,24 +30,10 @@ SceneDatasetOptions DefaultSceneDataOptions(cv::Size size) {
 SceneDataset::SceneDataset(const std::string& root, DataSplit split, SceneDatasetOptions options)
     : options_(std::move(options)) {
   options_.world.grey = true;
-  std::error_code ec;
-  if (!std::filesystem::is_directory(root, ec)) {
-    throw std::runtime_error("training data folder '" + root + "' does not exist");
-  }
-  std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::recursive_directory_iterator(root)) {
-    if (!entry.is_regular_file() || !IsImageFile(entry.path())) continue;
-    const std::string relative = std::filesystem::relative(entry.path(), root).generic_string();
-    if (IsValidationFile(relative) == (split == DataSplit::kValidation))
-      files.push_back(entry.path());
-  }
-  std::sort(files.begin(), files.end());
-  std::vector<std::string> paths;
-  for (const auto& file : files) paths.push_back(file.string());
+  const std::vector<std::string> paths = SplitImageFiles(root, split);
   pool_ = LoadTexturePool(paths, /*grey=*/true, /*skip_unreadable=*/true);
   if (pool_.photos.empty()) {
-    throw std::runtime_error("no readable image of the " +
-                             std::string(split == DataSplit::kTrain ? "training" : "validation") +
+    throw std::runtime_error("no readable image of the " + std::string(SplitName(split)) +
                              " split under '" + root + "'");
   }
 }

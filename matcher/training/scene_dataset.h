@@ -11,6 +11,7 @@
 #include "matcher/scene_rendering.h"
 #include "matcher/training/depth_geometry.h"
 #include "matcher/training/homography_dataset.h"
+#include "matcher/training/photo_split.h"
 
 namespace loflat {
 
@@ -37,8 +38,8 @@ SceneDatasetOptions DefaultSceneDataOptions(cv::Size size);
 
 class SceneDataset {
  public:
-  // Loads the photographs under `root` of `split` (the same split by file as
-  // HomographyDataset: IsValidationFile), as grey; those under a path containing "urban",
+  // Loads the photographs under `root` of `split` (SplitImageFiles, the homographic pairs'
+  // split), as grey; those under a path containing "urban",
   // "facade" or "building" also texture walls preferentially. Throws std::runtime_error if
   // `root` holds no image of that split.
   SceneDataset(const std::string& root, DataSplit split, SceneDatasetOptions options);

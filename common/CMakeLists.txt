@@ -1,9 +1,10 @@
 # common/: small utilities shared by the tools of every module (no LibTorch).
-add_library(loflat_common command_line.cc progress.cc subprocess.cc)
+add_library(loflat_common command_line.cc image_files.cc progress.cc subprocess.cc)
 target_include_directories(loflat_common PUBLIC ${PROJECT_SOURCE_DIR})
 
 if(LOFLAT_BUILD_TESTS)
-  add_executable(loflat_common_tests command_line_test.cc progress_test.cc subprocess_test.cc)
+  add_executable(loflat_common_tests command_line_test.cc image_files_test.cc progress_test.cc
+                 subprocess_test.cc)
   target_link_libraries(loflat_common_tests PRIVATE loflat_common GTest::gtest GTest::gtest_main)
   gtest_discover_tests(loflat_common_tests)
 endif()

@@ -212,55 +212,42 @@ LOFLAT_INLINE void BackwardHeadBody(
   }
 }
 
-// Instantiations for head size 32 and any, each multiversioned, and their dispatchers.
-#define LOFLAT_ACCUMULATE_KV_ARGS                                                            \
-  const float *k, int64_t k_stride, const float *v, int64_t v_stride, int64_t s, int64_t dh, \
-      float *kv, float *ksum
-LOFLAT_MULTIVERSION void AccumulateKv32(LOFLAT_ACCUMULATE_KV_ARGS) {
-  AccumulateKvBody<32>(k, k_stride, v, v_stride, s, dh, kv, ksum);
-}
-LOFLAT_MULTIVERSION void AccumulateKvAny(LOFLAT_ACCUMULATE_KV_ARGS) {
-  AccumulateKvBody<0>(k, k_stride, v, v_stride, s, dh, kv, ksum);
-}
-void AccumulateKv(LOFLAT_ACCUMULATE_KV_ARGS) {
-  if (dh == 32) return AccumulateKv32(k, k_stride, v, v_stride, s, dh, kv, ksum);
-  AccumulateKvAny(k, k_stride, v, v_stride, s, dh, kv, ksum);
-}
+// For each loop: instantiations for head size 32 and any, each multiversioned, and a
+// dispatcher on `dh` named `Name` (ARGS and CALL in parentheses: parameters and arguments).
+#define LOFLAT_UNPAREN(...) __VA_ARGS__
+#define LOFLAT_HEAD_SIZE_VARIANTS(Name, ARGS, CALL)         \
+  LOFLAT_MULTIVERSION void Name##32(LOFLAT_UNPAREN ARGS) {  \
+    Name##Body<32>(LOFLAT_UNPAREN CALL);                    \
+  }                                                         \
+  LOFLAT_MULTIVERSION void Name##Any(LOFLAT_UNPAREN ARGS) { \
+    Name##Body<0>(LOFLAT_UNPAREN CALL);                     \
+  }                                                         \
+  void Name(LOFLAT_UNPAREN ARGS) {                          \
+    if (dh == 32) return Name##32(LOFLAT_UNPAREN CALL);     \
+    Name##Any(LOFLAT_UNPAREN CALL);                         \
+  }
 
-#define LOFLAT_APPLY_KV_ARGS                                                                   \
-  const float *q, int64_t q_stride, int64_t l, int64_t dh, const float *kv, const float *ksum, \
-      float out_scale, float eps, float *out, int64_t out_stride, float *num
-#define LOFLAT_APPLY_KV_CALL q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num
-LOFLAT_MULTIVERSION void ApplyKv32(LOFLAT_APPLY_KV_ARGS) {
-  ApplyKvBody<32>(LOFLAT_APPLY_KV_CALL);
-}
-LOFLAT_MULTIVERSION void ApplyKvAny(LOFLAT_APPLY_KV_ARGS) {
-  ApplyKvBody<0>(LOFLAT_APPLY_KV_CALL);
-}
-void ApplyKv(LOFLAT_APPLY_KV_ARGS) {
-  if (dh == 32) return ApplyKv32(LOFLAT_APPLY_KV_CALL);
-  ApplyKvAny(LOFLAT_APPLY_KV_CALL);
-}
+LOFLAT_HEAD_SIZE_VARIANTS(AccumulateKv,
+                          (const float* k, int64_t k_stride, const float* v, int64_t v_stride,
+                           int64_t s, int64_t dh, float* kv, float* ksum),
+                          (k, k_stride, v, v_stride, s, dh, kv, ksum))
 
-#define LOFLAT_BACKWARD_ARGS                                                                      \
-  const float *__restrict q, int64_t q_stride, const float *__restrict k, int64_t k_stride,       \
-      const float *__restrict v, int64_t v_stride, const float *__restrict g, int64_t g_stride,   \
-      int64_t l, int64_t s, int64_t dh, const float *__restrict kv, const float *__restrict ksum, \
-      float a, float c, float out_scale, float eps, float *__restrict dq, float *__restrict dk,   \
-      float *__restrict dv, int64_t d_stride, const BackwardScratch &w
-#define LOFLAT_BACKWARD_CALL                                                                    \
-  q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum, a, c, out_scale, eps, \
-      dq, dk, dv, d_stride, w
-LOFLAT_MULTIVERSION void BackwardHead32(LOFLAT_BACKWARD_ARGS) {
-  BackwardHeadBody<32>(LOFLAT_BACKWARD_CALL);
-}
-LOFLAT_MULTIVERSION void BackwardHeadAny(LOFLAT_BACKWARD_ARGS) {
-  BackwardHeadBody<0>(LOFLAT_BACKWARD_CALL);
-}
-void BackwardHead(LOFLAT_BACKWARD_ARGS) {
-  if (dh == 32) return BackwardHead32(LOFLAT_BACKWARD_CALL);
-  BackwardHeadAny(LOFLAT_BACKWARD_CALL);
-}
+LOFLAT_HEAD_SIZE_VARIANTS(ApplyKv,
+                          (const float* q, int64_t q_stride, int64_t l, int64_t dh, const float* kv,
+                           const float* ksum, float out_scale, float eps, float* out,
+                           int64_t out_stride, float* num),
+                          (q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num))
+
+LOFLAT_HEAD_SIZE_VARIANTS(BackwardHead,
+                          (const float* __restrict q, int64_t q_stride, const float* __restrict k,
+                           int64_t k_stride, const float* __restrict v, int64_t v_stride,
+                           const float* __restrict g, int64_t g_stride, int64_t l, int64_t s,
+                           int64_t dh, const float* __restrict kv, const float* __restrict ksum,
+                           float a, float c, float out_scale, float eps, float* __restrict dq,
+                           float* __restrict dk, float* __restrict dv, int64_t d_stride,
+                           const BackwardScratch& w),
+                          (q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum,
+                           a, c, out_scale, eps, dq, dk, dv, d_stride, w))
 
 }  // namespace
 

@@ -10,7 +10,8 @@ target_include_directories(loflat_camera_models PUBLIC ${PROJECT_SOURCE_DIR})
 add_library(loflat_colmap_db
   sqlite_statement.cc colmap_database.cc exif.cc image_registration.cc)
 target_include_directories(loflat_colmap_db PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(loflat_colmap_db PUBLIC loflat_camera_models SQLite::SQLite3 ${OpenCV_LIBS})
+target_link_libraries(loflat_colmap_db PUBLIC loflat_camera_models loflat_common SQLite::SQLite3
+                      ${OpenCV_LIBS})
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_colmap_db_tests
     colmap_database_test.cc camera_models_test.cc exif_test.cc image_registration_test.cc)

@@ -11,6 +11,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "common/image_files.h"
 #include "plugin/camera_models.h"
 #include "plugin/exif.h"
 
@@ -19,17 +20,6 @@ namespace loflat {
 namespace {
 
 namespace fs = std::filesystem;
-
-const char* const kImageExtensions[] = {".jpg",  ".jpeg", ".png", ".bmp", ".tif",
-                                        ".tiff", ".pgm",  ".ppm", ".pnm", ".webp"};
-
-bool HasImageExtension(const fs::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return std::find(std::begin(kImageExtensions), std::end(kImageExtensions), ext) !=
-         std::end(kImageExtensions);
-}
 
 // Width and height from a JPEG's SOF segment, without decoding; nullopt if not found.
 std::optional<ImageSize> JpegHeaderSize(const std::string& path) {
@@ -90,7 +80,7 @@ std::vector<std::string> FindImages(const std::string& dir) {
        end;
        it != end; it.increment(ec)) {
     if (ec) break;
-    if (it->is_regular_file(ec) && HasImageExtension(it->path())) {
+    if (it->is_regular_file(ec) && IsImageFile(it->path())) {
       names.push_back(it->path().lexically_relative(root).generic_string());
     }
   }

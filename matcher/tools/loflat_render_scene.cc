@@ -23,6 +23,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "common/command_line.h"
+#include "common/image_files.h"
 #include "matcher/scene_rendering.h"
 
 namespace loflat {
@@ -40,16 +41,6 @@ struct Options {
   double step_deg = 10;
   bool photometric = false;
 };
-
-bool IsImageFile(const fs::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* known : {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".tif", ".tiff"}) {
-    if (ext == known) return true;
-  }
-  return false;
-}
 
 // Up to `max` photographs under `dir`, chosen by the seed (all of them if fewer).
 TexturePool LoadTextures(const Options& o) {

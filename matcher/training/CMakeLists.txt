@@ -1,7 +1,7 @@
 # matcher/training/: supervision, losses, data and the training loop.
 add_library(loflat_training depth_geometry.cc homography_dataset.cc losses.cc photo_split.cc
             scene_dataset.cc supervision.cc trainer.cc)
-target_link_libraries(loflat_training PUBLIC loflat_matcher loflat_synthetic)
+target_link_libraries(loflat_training PUBLIC loflat_matcher loflat_synthetic loflat_common)
 target_precompile_headers(loflat_training REUSE_FROM loflat_matcher)
 
 add_executable(loflat_train ${CMAKE_CURRENT_SOURCE_DIR}/../tools/loflat_train.cc)

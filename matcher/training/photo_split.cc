@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "common/image_files.h"
+
 namespace loflat {
 namespace {
 
@@ -15,16 +17,6 @@ uint64_t Fnv1a(const std::string& text) {
     hash *= 1099511628211ull;
   }
   return hash;
-}
-
-bool IsImageFile(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* known : {".jpg", ".jpeg", ".png", ".bmp", ".ppm", ".pgm", ".tif", ".tiff"}) {
-    if (ext == known) return true;
-  }
-  return false;
 }
 
 }  // namespace

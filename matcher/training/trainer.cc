@@ -269,6 +269,43 @@ std::string FormatDuration(double seconds) {
   return s.str();
 }
 
+// One optimisation step at `step` of the schedule: its batch, learning rate and seed depend on
+// the step alone, which is what makes resumption exact.
+struct StepResult {
+  StepLosses losses;
+  double lr = 0;
+  double grad_norm = 0;
+  double data_ms = 0, forward_ms = 0, backward_ms = 0, update_ms = 0;
+  double total_ms() const { return data_ms + forward_ms + backward_ms + update_ms; }
+};
+
+StepResult TrainStep(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
+                     const DataSources& data, int64_t step) {
+  using Ms = std::chrono::duration<double, std::milli>;
+  StepResult r;
+  torch::manual_seed(o.seed * 1000003ull + static_cast<uint64_t>(step));
+  r.lr = LearningRate(o, step);
+  for (auto& group : optimizer.param_groups()) {
+    static_cast<torch::optim::AdamWOptions&>(group.options()).lr(r.lr);
+  }
+  const auto t0 = Clock::now();
+  const Batch batch = MakeBatch(data, o.seed, static_cast<uint64_t>(step) * o.batch, o.batch);
+  const auto t1 = Clock::now();
+  optimizer.zero_grad();
+  r.losses = ForwardLosses(model, batch, o.bf16);
+  const auto t2 = Clock::now();
+  r.losses.total.backward();
+  const auto t3 = Clock::now();
+  r.grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
+  optimizer.step();
+  const auto t4 = Clock::now();
+  r.data_ms = Ms(t1 - t0).count();
+  r.forward_ms = Ms(t2 - t1).count();
+  r.backward_ms = Ms(t3 - t2).count();
+  r.update_ms = Ms(t4 - t3).count();
+  return r;
+}
+
 // Steps that change nothing on disk: per-phase wall times, then the operators of all steps
 // but the first (which pays for first-touch allocations).
 void ProfileSteps(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
@@ -285,29 +322,15 @@ void ProfileSteps(const TrainerOptions& o, LoflatModel& model, torch::optim::Ada
       profile = std::make_unique<OpProfile>(o.profile_shapes);
       profiled_from = Clock::now();
     }
-    const int64_t step = first_step + i;
-    torch::manual_seed(o.seed * 1000003ull + static_cast<uint64_t>(step));
-    const auto t0 = Clock::now();
-    const Batch batch = MakeBatch(data, o.seed, static_cast<uint64_t>(step) * o.batch, o.batch);
-    const auto t1 = Clock::now();
-    optimizer.zero_grad();
-    const StepLosses losses = ForwardLosses(model, batch, o.bf16);
-    const auto t2 = Clock::now();
-    losses.total.backward();
-    const auto t3 = Clock::now();
-    torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
-    optimizer.step();
-    const auto t4 = Clock::now();
-    const Phases p{Ms(t1 - t0).count(), Ms(t2 - t1).count(), Ms(t3 - t2).count(),
-                   Ms(t4 - t3).count()};
+    const StepResult p = TrainStep(o, model, optimizer, data, first_step + i);
     std::cerr << std::fixed << std::setprecision(0) << "profile step " << i + 1 << '/'
-              << o.profile_steps << ": data " << p.data << " ms, forward " << p.forward
-              << " ms, backward " << p.backward << " ms, clip+AdamW " << p.update << " ms\n";
+              << o.profile_steps << ": data " << p.data_ms << " ms, forward " << p.forward_ms
+              << " ms, backward " << p.backward_ms << " ms, clip+AdamW " << p.update_ms << " ms\n";
     if (i == 0 && o.profile_steps > 1) continue;
-    sum.data += p.data;
-    sum.forward += p.forward;
-    sum.backward += p.backward;
-    sum.update += p.update;
+    sum.data += p.data_ms;
+    sum.forward += p.forward_ms;
+    sum.backward += p.backward_ms;
+    sum.update += p.update_ms;
   }
   const int counted = std::max(1, o.profile_steps - 1);
   const double step_ms = (sum.data + sum.forward + sum.backward + sum.update) / counted;
@@ -399,22 +422,11 @@ void Train(const TrainerOptions& o) {
   const double elapsed_at_start = state.elapsed_seconds;
 
   while (state.step < last_step && !g_stop_requested) {
-    const auto step_start = Clock::now();
-    torch::manual_seed(o.seed * 1000003ull + static_cast<uint64_t>(state.step));
-    const double lr = LearningRate(o, state.step);
-    for (auto& group : optimizer.param_groups()) {
-      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
-    }
-    const Batch batch =
-        MakeBatch(train_data, o.seed, static_cast<uint64_t>(state.step) * o.batch, o.batch);
-    optimizer.zero_grad();
-    const StepLosses losses = ForwardLosses(model, batch, o.bf16);
-    losses.total.backward();
-    const double grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
-    optimizer.step();
+    const StepResult r = TrainStep(o, model, optimizer, train_data, state.step);
+    const StepLosses& losses = r.losses;
     ++state.step;
 
-    const double step_seconds = std::chrono::duration<double>(Clock::now() - step_start).count();
+    const double step_seconds = r.total_ms() / 1000.0;
     state.elapsed_seconds += step_seconds;
     window_seconds += step_seconds;
     ++window_steps;
@@ -442,10 +454,10 @@ void Train(const TrainerOptions& o) {
                      {"val_f1", std::to_string(v.f1)}});
       }
     }
-    log << state.step << ',' << state.elapsed_seconds << ',' << lr << ','
+    log << state.step << ',' << state.elapsed_seconds << ',' << r.lr << ','
         << losses.total.item<double>() << ',' << losses.coarse.item<double>() << ','
         << losses.fine.item<double>() << ',' << losses.n_gt << ',' << losses.n_pred << ','
-        << grad_norm;
+        << r.grad_norm;
     if (validate) {
       log << ',' << v.precision << ',' << v.recall << ',' << v.f1 << ',' << v.epe_px;
     } else {
@@ -459,7 +471,7 @@ void Train(const TrainerOptions& o) {
                 << std::setprecision(3) << rate << " it/s (" << rate * o.batch
                 << " pairs/s) | loss " << losses.total.item<double>() << " (c "
                 << losses.coarse.item<double>() << ", f " << losses.fine.item<double>() << ") | lr "
-                << std::scientific << std::setprecision(2) << lr << std::fixed << " | ETA "
+                << std::scientific << std::setprecision(2) << r.lr << std::fixed << " | ETA "
                 << FormatDuration((last_step - state.step) / rate);
       if (validate) {
         std::cerr << std::setprecision(3) << " | val P " << v.precision << " R " << v.recall

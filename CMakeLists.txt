@@ -16,6 +16,8 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3
 find_package(Eigen3 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Threads REQUIRED)
+# ATen's at::parallel_for is inline OpenMP code: without -fopenmp it compiles to a serial loop.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # LibTorch's fp32 GEMM is ~5x slower on ATLAS than on OpenBLAS, and ATLAS libraries pulled in by
 # other dependencies (Ceres) shadow OpenBLAS symbols. Every binary that runs LibTorch links

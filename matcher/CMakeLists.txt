@@ -26,7 +26,8 @@ add_library(loflat_matcher
 )
 target_include_directories(loflat_matcher PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_matcher PUBLIC ${TORCH_LIBRARIES} ${OpenCV_LIBS}
-                      nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
+                      nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX
+                      ${CMAKE_DL_LIBS})
 # Only model_loading.cc needs it; a target-wide definition would invalidate the shared PCH.
 set_source_files_properties(model_loading.cc PROPERTIES
                             COMPILE_DEFINITIONS LOFLAT_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

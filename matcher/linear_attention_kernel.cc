@@ -1,6 +1,7 @@
 #include "matcher/linear_attention_kernel.h"
 
 #include <ATen/Parallel.h>
+#include <ATen/record_function.h>
 
 #include <algorithm>
 #include <cmath>
@@ -35,10 +36,11 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
     Fail(name + "kv_scale and k_scale need one value per batch element");
 }
 
-// The inner loops, compiled also for AVX2+FMA and picked at load time (the build's baseline is
-// plain x86-64, whose SSE2 code ran these at about 3 GFLOP/s).
+// The inner loops, compiled also for AVX-512 (x86-64-v4) and AVX2+FMA and picked at load time
+// (the build's baseline is plain x86-64, whose SSE2 code ran these at about 3 GFLOP/s).
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define LOFLAT_MULTIVERSION __attribute__((target_clones("arch=haswell", "default")))
+#define LOFLAT_MULTIVERSION \
+  __attribute__((target_clones("arch=x86-64-v4", "arch=haswell", "default")))
 #else
 #define LOFLAT_MULTIVERSION
 #endif
@@ -254,6 +256,8 @@ LOFLAT_HEAD_SIZE_VARIANTS(BackwardHead,
 torch::Tensor FusedLinearAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
                                    const torch::Tensor& v_in, int64_t heads,
                                    const LinearAttentionScales& scales) {
+  // Named in profiles (the loops below are not ATen operators).
+  RECORD_FUNCTION("loflat::FusedLinearAttention", std::vector<c10::IValue>({q_in, k_in}));
   CheckShapes(q_in, k_in, v_in, heads, scales);
   const torch::Tensor q = Float32Rows(q_in), k = Float32Rows(k_in), v = Float32Rows(v_in);
   const torch::Tensor kv_scale = scales.kv_scale.to(torch::kFloat32).contiguous().view({-1});
@@ -302,6 +306,7 @@ LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,
                                                   const torch::Tensor& k_in,
                                                   const torch::Tensor& v_in, int64_t heads,
                                                   const LinearAttentionScales& scales) {
+  RECORD_FUNCTION("loflat::FusedLinearAttentionBackward", std::vector<c10::IValue>({q_in, k_in}));
   CheckShapes(q_in, k_in, v_in, heads, scales);
   if (grad_out.sizes() != q_in.sizes())
     Fail("FusedLinearAttentionBackward: grad_out must have q's shape");
@@ -397,6 +402,7 @@ torch::Tensor LinearAttentionWithGrad(const torch::Tensor& q, const torch::Tenso
 
 torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x_in, const torch::Tensor& scale_in,
                                      double p, double kernel_eps, const torch::Tensor& mask_in) {
+  RECORD_FUNCTION("loflat::FusedFocusedFeatureMap", std::vector<c10::IValue>({x_in}));
   const std::string name = "FusedFocusedFeatureMap: ";
   if (x_in.dim() != 3) Fail(name + "x must be [B, N, C]");
   const int64_t batch = x_in.size(0), n = x_in.size(1), c = x_in.size(2);

@@ -3,7 +3,11 @@
 #include <dlfcn.h>
 #include <sched.h>
 
+#include <ATen/Parallel.h>
 #include <torch/torch.h>
+
+#include <mutex>
+#include <set>
 #include <thread>
 
 namespace loflat {
@@ -30,6 +34,17 @@ bool ConfigureBlasThreads(int threads) {
   if (set == nullptr) return false;
   set(threads);
   return true;
+}
+
+int ParallelForThreads(int64_t items) {
+  std::mutex mutex;
+  std::set<int> threads;
+  // ATen's OpenMP loop hands each thread one contiguous share of the range.
+  at::parallel_for(0, items, 1, [&](int64_t, int64_t) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    threads.insert(at::get_thread_num());
+  });
+  return static_cast<int>(threads.size());
 }
 
 }  // namespace loflat

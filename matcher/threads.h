@@ -1,6 +1,8 @@
 // Intra-op thread count for LibTorch, which starts with one thread on this platform.
 #pragma once
 
+#include <cstdint>
+
 namespace loflat {
 
 // Sets LibTorch's intra-op threads to `requested`, or to the cores this process may run on when
@@ -13,6 +15,11 @@ int ConfigureTorchThreads(int requested);
 // training step here: 4.7 s with 2 BLAS threads, 3.7 s with 1). One BLAS thread avoids that
 // where the float products are small, at the price of the large ones.
 bool ConfigureBlasThreads(int threads);
+
+// Distinct threads that run the chunks of an at::parallel_for over `items` items, compiled with
+// the flags of this library (and of its fused kernels). ATen's parallel_for is inline OpenMP
+// code: built without OpenMP it is a serial loop whatever the intra-op thread count.
+int ParallelForThreads(int64_t items);
 
 // Cores available to this process (CPU affinity), at least 1.
 int AvailableCores();

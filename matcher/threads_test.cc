@@ -2,6 +2,7 @@
 
 #include <dlfcn.h>
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 namespace loflat {
 namespace {
@@ -30,6 +31,15 @@ TEST(Threads, TorchThreadsFollowTheRequestOrTheCores) {
   EXPECT_GE(AvailableCores(), 1);
   EXPECT_EQ(ConfigureTorchThreads(1), 1);
   EXPECT_EQ(ConfigureTorchThreads(0), AvailableCores());
+}
+
+TEST(Threads, ParallelLoopsOfThisLibraryUseTheIntraOpThreads) {
+  const int before = torch::get_num_threads();
+  torch::set_num_threads(2);  // two threads run even on one core
+  EXPECT_EQ(ParallelForThreads(64), 2);
+  torch::set_num_threads(1);
+  EXPECT_EQ(ParallelForThreads(64), 1);
+  torch::set_num_threads(before);
 }
 
 }  // namespace

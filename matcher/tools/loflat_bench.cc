@@ -489,6 +489,13 @@ int main(int argc, char** argv) {
                 loflat::AtenCapability().c_str());
     for (const int t : threads) {
       const int n = loflat::ConfigureTorchThreads(t);
+      const int reached = loflat::ParallelForThreads(64);
+      if (reached < n) {
+        std::printf(
+            "WARNING: the fused kernels' parallel loops reach %d of %d threads (built "
+            "without OpenMP?)\n",
+            reached, n);
+      }
       const loflat::Peaks peaks = loflat::MeasurePeaks(bf16);
       std::printf("\nmeasured peaks, %d threads (GFLOP/s): conv fp32 %.1f, matmul fp32 %.1f", n,
                   peaks.conv.at(torch::kFloat32), peaks.matmul.at(torch::kFloat32));

@@ -52,13 +52,37 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
 // below, so that they are compiled for each instruction set.
 #define LOFLAT_INLINE inline __attribute__((always_inline))
 
+// Tokens that the specialised forward loops take together: each row of KV is then loaded and
+// stored once per block instead of once per token (one load and one store per FMA made the
+// per-token loops bound by the store port).
+constexpr int64_t kTokenBlock = 4;
+
 // kv[i][j] += sum_t k_t[i] v_t[j], ksum[i] += sum_t k_t[i] over s tokens.
 template <int64_t kDh>
 LOFLAT_INLINE void AccumulateKvBody(const float* k, int64_t k_stride, const float* v,
-                                    int64_t v_stride, int64_t s, int64_t dh_arg, float* kv,
-                                    float* ksum) {
+                                    int64_t v_stride, int64_t s, int64_t dh_arg,
+                                    float* __restrict kv, float* __restrict ksum) {
   const int64_t dh = kDh > 0 ? kDh : dh_arg;
-  for (int64_t t = 0; t < s; ++t) {
+  int64_t t = 0;
+  if constexpr (kDh > 0) {
+    for (; t + kTokenBlock <= s; t += kTokenBlock) {
+      const float* __restrict k0 = k + t * k_stride;
+      const float* __restrict v0 = v + t * v_stride;
+      const float* __restrict v1 = v0 + v_stride;
+      const float* __restrict v2 = v1 + v_stride;
+      const float* __restrict v3 = v2 + v_stride;
+      for (int64_t i = 0; i < kDh; ++i) {
+        const float a0 = k0[i], a1 = k0[k_stride + i], a2 = k0[2 * k_stride + i],
+                    a3 = k0[3 * k_stride + i];
+        ksum[i] += (a0 + a1) + (a2 + a3);
+        float* __restrict row = kv + i * kDh;
+        for (int64_t j = 0; j < kDh; ++j) {
+          row[j] += (a0 * v0[j] + a1 * v1[j]) + (a2 * v2[j] + a3 * v3[j]);
+        }
+      }
+    }
+  }
+  for (; t < s; ++t) {
     const float* kt = k + t * k_stride;
     const float* vt = v + t * v_stride;
     for (int64_t i = 0; i < dh; ++i) {
@@ -91,7 +115,32 @@ LOFLAT_INLINE void ApplyKvBody(const float* q, int64_t q_stride, int64_t l, int6
                                const float* kv, const float* ksum, float out_scale, float eps,
                                float* out, int64_t out_stride, float* num) {
   const int64_t dh = kDh > 0 ? kDh : dh_arg;
-  for (int64_t t = 0; t < l; ++t) {
+  int64_t t = 0;
+  if constexpr (kDh > 0) {
+    // kTokenBlock rows of num in registers; the denominators as lane-wise partial sums.
+    constexpr int64_t kLanes = 16;
+    for (; t + kTokenBlock <= l; t += kTokenBlock) {
+      const float* __restrict q0 = q + t * q_stride;
+      float acc[kTokenBlock][kDh] = {};
+      float den[kTokenBlock][kLanes] = {};
+      for (int64_t i = 0; i < kDh; ++i) {
+        const float* __restrict row = kv + i * kDh;
+        for (int64_t b = 0; b < kTokenBlock; ++b) {
+          const float qi = q0[b * q_stride + i];
+          den[b][i % kLanes] += qi * ksum[i];
+          for (int64_t j = 0; j < kDh; ++j) acc[b][j] += qi * row[j];
+        }
+      }
+      for (int64_t b = 0; b < kTokenBlock; ++b) {
+        float d = 0.0f;
+        for (int64_t u = 0; u < kLanes; ++u) d += den[b][u];
+        const float f = out_scale / (d + eps);
+        float* __restrict ot = out + (t + b) * out_stride;
+        for (int64_t j = 0; j < kDh; ++j) ot[j] = acc[b][j] * f;
+      }
+    }
+  }
+  for (; t < l; ++t) {
     const float* qt = q + t * q_stride;
     const float den = QueryKv(qt, kv, ksum, dh, num);
     const float f = out_scale / (den + eps);
@@ -100,37 +149,55 @@ LOFLAT_INLINE void ApplyKvBody(const float* q, int64_t q_stride, int64_t l, int6
   }
 }
 
-// phi_p of one token (see the header); powers 2 and 3 spelt out, std::pow otherwise.
-LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, int64_t c,
-                                      float kernel_eps, float p, float* out) {
-  float norm2 = 0.0f, peak = 0.0f;
+// phi_p of one token (see the header); powers 2 and 3 spelt out, std::pow otherwise. The sums
+// and the maximum run over kLanes independent partial results, which the compiler vectorises
+// (a single float accumulator is a serial chain of adds without -ffast-math).
+LOFLAT_MULTIVERSION void FocusedToken(const float* __restrict x, const float* __restrict inv_scale,
+                                      int64_t c, float kernel_eps, float p, float* __restrict out) {
+  constexpr int64_t kLanes = 16;
+  float norm2[kLanes] = {}, peak[kLanes] = {}, pnorm2[kLanes] = {};
   for (int64_t j = 0; j < c; ++j) {
     const float y = (std::max(x[j], 0.0f) + kernel_eps) * inv_scale[j];
     out[j] = y;
-    norm2 += y * y;
-    peak = std::max(peak, y);
   }
-  const float inv_peak = 1.0f / peak;
-  float pnorm2 = 0.0f;
+  const int64_t whole = c - c % kLanes;
+  for (int64_t j = 0; j < whole; j += kLanes) {
+    for (int64_t u = 0; u < kLanes; ++u) {
+      const float y = out[j + u];
+      norm2[u] += y * y;
+      peak[u] = peak[u] > y ? peak[u] : y;
+    }
+  }
+  for (int64_t j = whole; j < c; ++j) {
+    norm2[0] += out[j] * out[j];
+    peak[0] = std::max(peak[0], out[j]);
+  }
+  float max_y = 0.0f, sum_y2 = 0.0f;
+  for (int64_t u = 0; u < kLanes; ++u) {
+    max_y = std::max(max_y, peak[u]);
+    sum_y2 += norm2[u];
+  }
+  const float inv_peak = 1.0f / max_y;
   if (p == 3.0f) {
     for (int64_t j = 0; j < c; ++j) {
       const float r = out[j] * inv_peak;
       out[j] = r * r * r;
-      pnorm2 += out[j] * out[j];
     }
   } else if (p == 2.0f) {
     for (int64_t j = 0; j < c; ++j) {
       const float r = out[j] * inv_peak;
       out[j] = r * r;
-      pnorm2 += out[j] * out[j];
     }
   } else {
-    for (int64_t j = 0; j < c; ++j) {
-      out[j] = std::pow(out[j] * inv_peak, p);
-      pnorm2 += out[j] * out[j];
-    }
+    for (int64_t j = 0; j < c; ++j) out[j] = std::pow(out[j] * inv_peak, p);
   }
-  const float f = std::sqrt(norm2) / std::sqrt(pnorm2);
+  for (int64_t j = 0; j < whole; j += kLanes) {
+    for (int64_t u = 0; u < kLanes; ++u) pnorm2[u] += out[j + u] * out[j + u];
+  }
+  for (int64_t j = whole; j < c; ++j) pnorm2[0] += out[j] * out[j];
+  float sum_p2 = 0.0f;
+  for (int64_t u = 0; u < kLanes; ++u) sum_p2 += pnorm2[u];
+  const float f = std::sqrt(sum_y2) / std::sqrt(sum_p2);
   for (int64_t j = 0; j < c; ++j) out[j] *= f;
 }
 
@@ -214,19 +281,24 @@ LOFLAT_INLINE void BackwardHeadBody(
   }
 }
 
-// For each loop: instantiations for head size 32 and any, each multiversioned, and a
-// dispatcher on `dh` named `Name` (ARGS and CALL in parentheses: parameters and arguments).
+// Each loop compiled for the head sizes of the presets (coarse 32, fine 16) and for any, each
+// multiversioned; a dispatcher on `dh` picks one. 16-wide heads keep the general backward (fully
+// unrolled it ran 1.5x slower); their forward gains from the token blocks. ARGS and CALL are
+// parenthesised parameter and argument lists.
 #define LOFLAT_UNPAREN(...) __VA_ARGS__
-#define LOFLAT_HEAD_SIZE_VARIANTS(Name, ARGS, CALL)         \
-  LOFLAT_MULTIVERSION void Name##32(LOFLAT_UNPAREN ARGS) {  \
-    Name##Body<32>(LOFLAT_UNPAREN CALL);                    \
-  }                                                         \
-  LOFLAT_MULTIVERSION void Name##Any(LOFLAT_UNPAREN ARGS) { \
-    Name##Body<0>(LOFLAT_UNPAREN CALL);                     \
-  }                                                         \
-  void Name(LOFLAT_UNPAREN ARGS) {                          \
-    if (dh == 32) return Name##32(LOFLAT_UNPAREN CALL);     \
-    Name##Any(LOFLAT_UNPAREN CALL);                         \
+#define LOFLAT_EXPAND(list) LOFLAT_UNPAREN list
+#define LOFLAT_HEAD_SIZE_VARIANT(Name, Suffix, kDh, ARGS, CALL) \
+  LOFLAT_MULTIVERSION void Name##Suffix(LOFLAT_UNPAREN ARGS) {  \
+    Name##Body<kDh>(LOFLAT_UNPAREN CALL);                       \
+  }
+#define LOFLAT_HEAD_SIZE_VARIANTS(Name, ARGS, CALL)     \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, 16, 16, ARGS, CALL)    \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, 32, 32, ARGS, CALL)    \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, Any, 0, ARGS, CALL)    \
+  void Name(LOFLAT_UNPAREN ARGS) {                      \
+    if (dh == 16) return Name##16(LOFLAT_UNPAREN CALL); \
+    if (dh == 32) return Name##32(LOFLAT_UNPAREN CALL); \
+    Name##Any(LOFLAT_UNPAREN CALL);                     \
   }
 
 LOFLAT_HEAD_SIZE_VARIANTS(AccumulateKv,
@@ -240,16 +312,21 @@ LOFLAT_HEAD_SIZE_VARIANTS(ApplyKv,
                            int64_t out_stride, float* num),
                           (q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num))
 
-LOFLAT_HEAD_SIZE_VARIANTS(BackwardHead,
-                          (const float* __restrict q, int64_t q_stride, const float* __restrict k,
-                           int64_t k_stride, const float* __restrict v, int64_t v_stride,
-                           const float* __restrict g, int64_t g_stride, int64_t l, int64_t s,
-                           int64_t dh, const float* __restrict kv, const float* __restrict ksum,
-                           float a, float c, float out_scale, float eps, float* __restrict dq,
-                           float* __restrict dk, float* __restrict dv, int64_t d_stride,
-                           const BackwardScratch& w),
-                          (q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum,
-                           a, c, out_scale, eps, dq, dk, dv, d_stride, w))
+#define LOFLAT_BACKWARD_ARGS                                                                   \
+  (const float* __restrict q, int64_t q_stride, const float* __restrict k, int64_t k_stride,   \
+   const float* __restrict v, int64_t v_stride, const float* __restrict g, int64_t g_stride,   \
+   int64_t l, int64_t s, int64_t dh, const float* __restrict kv, const float* __restrict ksum, \
+   float a, float c, float out_scale, float eps, float* __restrict dq, float* __restrict dk,   \
+   float* __restrict dv, int64_t d_stride, const BackwardScratch& w)
+#define LOFLAT_BACKWARD_CALL                                                                     \
+  (q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum, a, c, out_scale, eps, \
+   dq, dk, dv, d_stride, w)
+LOFLAT_HEAD_SIZE_VARIANT(BackwardHead, 32, 32, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
+LOFLAT_HEAD_SIZE_VARIANT(BackwardHead, Any, 0, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
+void BackwardHead(LOFLAT_EXPAND(LOFLAT_BACKWARD_ARGS)) {
+  if (dh == 32) return BackwardHead32(LOFLAT_EXPAND(LOFLAT_BACKWARD_CALL));
+  BackwardHeadAny(LOFLAT_EXPAND(LOFLAT_BACKWARD_CALL));
+}
 
 }  // namespace
 

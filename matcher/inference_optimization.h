@@ -36,13 +36,12 @@ Precision ParsePrecision(const std::string& text);  // "auto", "fp32", "bf16"
 
 struct InferenceOptions {
   Precision precision = Precision::kAuto;
-  // Where bf16 applies when `precision` resolves to it. The defaults meet the agreement targets
-  // (>= 95% identical coarse matches, median sub-pixel difference < 0.1 px against float32) on
-  // randomly initialised weights, whose flat similarities are far more fragile than trained
-  // ones: the coarse transformer and the backbone's 1/2-resolution FPN head (which alone makes
-  // the fine map, about a third of the backbone's work) stay in float32. All-bf16 is about
-  // twice as fast per pair and measured by loflat_bench (path bf16all).
-  bool bf16_coarse_transformer = false;
+  // Where bf16 applies when `precision` resolves to it. The backbone's 1/2-resolution FPN head
+  // (which alone makes the fine map, about a third of the backbone's work) stays in float32:
+  // with it in bf16 the median refined position moved 0.088 px from float32's, with it in
+  // float32 0.016 px (trained loflat-s weights, 99.3% identical coarse matches either way; see
+  // loflat_bench --weights). All-bf16 is measured by loflat_bench (path bf16all).
+  bool bf16_coarse_transformer = true;
   bool bf16_fine_stage = true;
   bool float32_fine_head = true;
   // The stem (1-channel 7x7 convolution, under 1% of the work) always reads the image in

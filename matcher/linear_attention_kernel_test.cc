@@ -181,6 +181,20 @@ TEST(FusedFocusedFeatureMapTest, EqualsTheTrainableFeatureMap) {
   EXPECT_EQ((out * (~mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
 }
 
+// Channel counts that are not a multiple of the kernel's 16 partial sums take its tail loops.
+TEST(FusedFocusedFeatureMapTest, ChannelCountsOffTheLaneWidth) {
+  torch::manual_seed(11);
+  for (const int64_t c : {1, 7, 40}) {
+    const auto x = torch::randn({2, 9, c});
+    const auto scale = torch::rand({c}) + 0.3;
+    const auto out = FusedFocusedFeatureMap(x, scale, 3.0, FocusedLinearAttentionImpl::kKernelEps);
+    const auto ref = ReferenceFeatureMap(x, scale, 3.0, torch::Tensor());
+    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+              1e-5 * ref.abs().max().item<double>())
+        << c << " channels";
+  }
+}
+
 TEST(FusedFocusedFeatureMapTest, ReadsStridedInputAndRefusesBadArguments) {
   torch::manual_seed(9);
   const auto p = torch::randn({2, 30, 48});

@@ -4,6 +4,7 @@ add_library(loflat_matcher
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
+  dual_softmax_kernel.cc
   encoder_layer.cc
   feature_transformer.cc
   fine_matching.cc
@@ -60,6 +61,7 @@ if(LOFLAT_BUILD_TESTS)
     coarse_matching_test.cc
     coarse_matching_streamed_test.cc
     cpu_allocator_test.cc
+    dual_softmax_kernel_test.cc
     fine_matching_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc

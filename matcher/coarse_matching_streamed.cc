@@ -1,28 +1,35 @@
 #include "matcher/coarse_matching_streamed.h"
 
+#include <ATen/Parallel.h>
+#include <ATen/record_function.h>
+
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <vector>
 
+#include "matcher/dual_softmax_kernel.h"
+
 namespace loflat {
 namespace {
 
-constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+
+// Rows per thread below which a block is not split.
+constexpr int64_t kGrainRows = 16;
 
 // Row blocks [begin, end) of one batch element.
 struct Block {
   int64_t begin, end;
 };
 
+// The similarity of f0 [L, C] and f1 [S, C] in row blocks, kept between the passes when it fits.
 class SimilarityBlocks {
  public:
-  SimilarityBlocks(torch::Tensor f0, torch::Tensor f1, torch::Tensor valid0, torch::Tensor valid1,
+  SimilarityBlocks(torch::Tensor f0, const torch::Tensor& f1,
                    const StreamedMatchingOptions& options)
-      : f0_(std::move(f0)),
-        f1t_(f1.t().contiguous()),
-        valid0_(std::move(valid0)),
-        valid1_(std::move(valid1)) {
+      : f0_(std::move(f0)), f1t_(f1.t().contiguous()) {
     const int64_t rows = f0_.size(0), cols = f1t_.size(1);
     const int64_t step = std::max<int64_t>(1, options.block_elements / std::max<int64_t>(cols, 1));
     for (int64_t r = 0; r < rows; r += step) blocks_.push_back({r, std::min(rows, r + step)});
@@ -32,28 +39,135 @@ class SimilarityBlocks {
 
   const std::vector<Block>& blocks() const { return blocks_; }
 
-  // sim of block `index`, with -inf where either token is padded.
+  // Contiguous [end - begin, S] float block `index`.
   torch::Tensor Get(size_t index) {
     if (cache_ && cached_[index].defined()) return cached_[index];
     const Block& b = blocks_[index];
     torch::Tensor sim = torch::matmul(f0_.slice(0, b.begin, b.end), f1t_);
-    if (valid0_.defined()) {
-      const torch::Tensor invalid = valid0_.slice(0, b.begin, b.end)
-                                        .unsqueeze(1)
-                                        .logical_and(valid1_.unsqueeze(0))
-                                        .logical_not_();
-      sim.masked_fill_(invalid, kNegInf);
-    }
     if (cache_) cached_[index] = sim;
     return sim;
   }
 
  private:
-  torch::Tensor f0_, f1t_, valid0_, valid1_;
+  torch::Tensor f0_, f1t_;
   std::vector<Block> blocks_;
   bool cache_ = false;
   std::vector<torch::Tensor> cached_;
 };
+
+// Per-thread rows of `count` floats, filled with `value`.
+torch::Tensor PerThread(int64_t count, float value) {
+  return torch::full({at::get_num_threads(), count}, value);
+}
+
+// Runs body(thread, begin, end) over the rows of `block` on the intra-op threads.
+template <typename Body>
+void ForRows(const Block& block, const Body& body) {
+  at::parallel_for(0, block.end - block.begin, kGrainRows,
+                   [&](int64_t begin, int64_t end) { body(at::get_thread_num(), begin, end); });
+}
+
+// Rows and columns of one batch element that take part: padded tokens have -inf similarity to
+// everything, so they add nothing to any log-sum-exp, are never a maximum and never match;
+// leaving them out gives the same matches.
+struct Compacted {
+  torch::Tensor f;      // [n, C]
+  torch::Tensor index;  // [n] original token of each row, or undefined when nothing is padded
+};
+
+Compacted Compact(const torch::Tensor& f, const torch::Tensor& mask) {
+  if (!mask.defined() || mask.all().item<bool>()) return {f, {}};
+  const torch::Tensor index = torch::nonzero(mask).view(-1);
+  return {f.index_select(0, index), index};
+}
+
+// The matches of one batch element, in original token indices, rows ascending.
+void MatchElement(const Compacted& c0, const Compacted& c1, const torch::Tensor& allowed0,
+                  const torch::Tensor& allowed1, const CoarseMatchingConfig& config,
+                  const StreamedMatchingOptions& options, std::vector<int64_t>& i_out,
+                  std::vector<int64_t>& j_out, std::vector<float>& conf_out) {
+  const int64_t rows = c0.f.size(0), cols = c1.f.size(0);
+  if (rows == 0 || cols == 0) return;
+  SimilarityBlocks sims(c0.f, c1.f, options);
+  const auto& blocks = sims.blocks();
+  const int64_t threads = at::get_num_threads();
+  torch::Tensor scratch = torch::empty({threads, 2 * cols});
+
+  // Pass 1: log-sum-exp of every row and, online, of every column.
+  torch::Tensor row_lse = torch::empty({rows});
+  torch::Tensor col_max = PerThread(cols, kNegInf), col_sum = PerThread(cols, 0.0f);
+  {
+    RECORD_FUNCTION("loflat::DualSoftmaxLse", std::vector<c10::IValue>());
+    for (size_t k = 0; k < blocks.size(); ++k) {
+      const torch::Tensor sim = sims.Get(k);
+      ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
+        AccumulateDualLse(sim.data_ptr<float>() + begin * cols, end - begin, cols,
+                          row_lse.data_ptr<float>() + blocks[k].begin + begin,
+                          {col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()},
+                          scratch[t].data_ptr<float>());
+      });
+    }
+    for (int64_t t = 1; t < threads; ++t) {
+      MergeColumnLse({col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()}, cols,
+                     {col_max[0].data_ptr<float>(), col_sum[0].data_ptr<float>()});
+    }
+  }
+  torch::Tensor col_lse = torch::empty({cols});
+  {
+    const float *m = col_max[0].data_ptr<float>(), *sum = col_sum[0].data_ptr<float>();
+    float* out = col_lse.data_ptr<float>();
+    for (int64_t j = 0; j < cols; ++j) out[j] = m[j] + std::log(sum[j]);
+  }
+
+  // Pass 2: row maxima of log P with their first columns, and column maxima.
+  torch::Tensor row_max = torch::empty({rows});
+  torch::Tensor row_arg = torch::empty({rows}, torch::kLong);
+  torch::Tensor logp_col_max = PerThread(cols, kNegInf);
+  {
+    RECORD_FUNCTION("loflat::DualSoftmaxMaxima", std::vector<c10::IValue>());
+    for (size_t k = 0; k < blocks.size(); ++k) {
+      const torch::Tensor sim = sims.Get(k);
+      const int64_t first = blocks[k].begin;
+      ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
+        LogConfidenceMaxima(sim.data_ptr<float>() + begin * cols, end - begin, cols,
+                            row_lse.data_ptr<float>() + first + begin, col_lse.data_ptr<float>(),
+                            row_max.data_ptr<float>() + first + begin,
+                            row_arg.data_ptr<int64_t>() + first + begin,
+                            logp_col_max[t].data_ptr<float>(), scratch[t].data_ptr<float>());
+      });
+    }
+  }
+  float* cbest = logp_col_max[0].data_ptr<float>();
+  for (int64_t t = 1; t < threads; ++t) {
+    const float* other = logp_col_max[t].data_ptr<float>();
+    for (int64_t j = 0; j < cols; ++j) cbest[j] = std::max(cbest[j], other[j]);
+  }
+
+  // Mutual maxima above the threshold among allowed cells. A row whose maximum is tied keeps
+  // its first column, as the full-matrix extraction does, unless only a later one of the tied
+  // columns is a column maximum (float ties of both kinds at once: not seen in practice).
+  const auto* rmax = row_max.data_ptr<float>();
+  const auto* rarg = row_arg.data_ptr<int64_t>();
+  const auto* ok0 = allowed0.data_ptr<bool>();
+  const auto* ok1 = allowed1.data_ptr<bool>();
+  const auto* index0 = c0.index.defined() ? c0.index.data_ptr<int64_t>() : nullptr;
+  const auto* index1 = c1.index.defined() ? c1.index.data_ptr<int64_t>() : nullptr;
+  for (int64_t r = 0; r < rows; ++r) {
+    const int64_t j = rarg[r];
+    if (j < 0 || !(rmax[r] == cbest[j])) continue;
+    const int64_t i0 = index0 ? index0[r] : r, j0 = index1 ? index1[j] : j;
+    if (!ok0[i0] || !ok1[j0]) continue;
+    const float p = std::exp(rmax[r]);
+    if (!(p > config.threshold)) continue;
+    i_out.push_back(i0);
+    j_out.push_back(j0);
+    conf_out.push_back(p);
+  }
+}
+
+torch::Tensor LongTensor(const std::vector<int64_t>& v) {
+  return torch::tensor(v, torch::kLong).view(-1);
+}
 
 }  // namespace
 
@@ -71,8 +185,8 @@ CoarseMatches StreamedCoarseMatches(const torch::Tensor& f0_in, const torch::Ten
   const bool masked = mask0.defined() && mask1.defined();
   const int64_t batch = f0_in.size(0);
   const double scale = 1.0 / (static_cast<double>(f0_in.size(2)) * config.temperature);
-  const torch::Tensor f0 = f0_in.to(torch::kFloat32) * scale;
-  const torch::Tensor f1 = f1_in.to(torch::kFloat32);
+  const torch::Tensor f0 = (f0_in.to(torch::kFloat32) * scale).contiguous();
+  const torch::Tensor f1 = f1_in.to(torch::kFloat32).contiguous();
   torch::Tensor allowed0 =
       masked ? mask0.to(torch::kBool) : torch::ones({batch, f0.size(1)}, torch::kBool);
   torch::Tensor allowed1 =
@@ -83,75 +197,22 @@ CoarseMatches StreamedCoarseMatches(const torch::Tensor& f0_in, const torch::Ten
     allowed1 = allowed1 &
                BorderAllowedCells(masked ? mask1 : torch::Tensor(), grid1, batch, config.border_rm);
   }
+  allowed0 = allowed0.contiguous();
+  allowed1 = allowed1.contiguous();
 
-  std::vector<torch::Tensor> b_ids, i_ids, j_ids, mconf;
+  std::vector<int64_t> b_ids, i_ids, j_ids;
+  std::vector<float> mconf;
   for (int64_t b = 0; b < batch; ++b) {
-    SimilarityBlocks sims(f0[b], f1[b], masked ? mask0[b].to(torch::kBool) : torch::Tensor(),
-                          masked ? mask1[b].to(torch::kBool) : torch::Tensor(), options);
-    const auto& blocks = sims.blocks();
-    const int64_t rows = f0.size(1), cols = f1.size(1);
-
-    // Pass 1: log-sum-exp of every row (complete within a block) and of every column (merged
-    // across blocks). Fully padded rows and columns stay at -inf.
-    torch::Tensor row_lse = torch::empty({rows});
-    torch::Tensor col_lse = torch::full({cols}, kNegInf);
-    for (size_t k = 0; k < blocks.size(); ++k) {
-      const torch::Tensor sim = sims.Get(k);
-      row_lse.slice(0, blocks[k].begin, blocks[k].end).copy_(torch::logsumexp(sim, 1));
-      col_lse = torch::logaddexp(col_lse, torch::logsumexp(sim, 0));
-    }
-    // -inf lse only where every entry is padded; 0 keeps those entries at -inf below.
-    const torch::Tensor row_off =
-        torch::where(torch::isinf(row_lse), torch::zeros_like(row_lse), row_lse);
-    const torch::Tensor col_off =
-        torch::where(torch::isinf(col_lse), torch::zeros_like(col_lse), col_lse).unsqueeze(0);
-    const auto log_conf = [&](size_t k) {
-      return (sims.Get(k) * 2.0)
-          .sub_(row_off.slice(0, blocks[k].begin, blocks[k].end).unsqueeze(1))
-          .sub_(col_off);
-    };
-
-    // Pass 2: row and column maxima of log P.
-    torch::Tensor row_max = torch::empty({rows});
-    torch::Tensor col_max = torch::full({cols}, kNegInf);
-    for (size_t k = 0; k < blocks.size(); ++k) {
-      const torch::Tensor t = log_conf(k);
-      row_max.slice(0, blocks[k].begin, blocks[k].end).copy_(t.amax(1));
-      col_max = torch::maximum(col_max, t.amax(0));
-    }
-
-    // Pass 3: mutual maxima among allowed cells; the first such column of each row.
-    const torch::Tensor allowed_cols = allowed1[b].unsqueeze(0);
-    for (size_t k = 0; k < blocks.size(); ++k) {
-      const Block& blk = blocks[k];
-      const torch::Tensor t = log_conf(k);
-      const torch::Tensor candidate =
-          t.eq(row_max.slice(0, blk.begin, blk.end).unsqueeze(1))
-              .logical_and_(t.eq(col_max.unsqueeze(0)))
-              .logical_and_(allowed_cols)
-              .logical_and_(allowed0[b].slice(0, blk.begin, blk.end).unsqueeze(1));
-      const auto [any, first] = candidate.max(1);
-      const torch::Tensor rows_hit = torch::nonzero(any).view(-1);
-      if (rows_hit.numel() == 0) continue;
-      const torch::Tensor j = first.index_select(0, rows_hit);
-      // Equal log P means equal P, so thresholding after picking the first column selects what
-      // thresholding before would.
-      const torch::Tensor p = t.index({rows_hit, j}).exp();
-      const torch::Tensor keep = torch::nonzero(p > config.threshold).view(-1);
-      i_ids.push_back(rows_hit.index_select(0, keep) + blk.begin);
-      j_ids.push_back(j.index_select(0, keep));
-      mconf.push_back(p.index_select(0, keep));
-      b_ids.push_back(torch::full({keep.numel()}, b, torch::kLong));
-    }
+    const Compacted c0 = Compact(f0[b], masked ? mask0[b].to(torch::kBool) : torch::Tensor());
+    const Compacted c1 = Compact(f1[b], masked ? mask1[b].to(torch::kBool) : torch::Tensor());
+    MatchElement(c0, c1, allowed0[b], allowed1[b], config, options, i_ids, j_ids, mconf);
+    b_ids.resize(i_ids.size(), b);
   }
   CoarseMatches matches;
-  const auto join = [](const std::vector<torch::Tensor>& parts, torch::ScalarType type) {
-    return parts.empty() ? torch::empty({0}, type) : torch::cat(parts);
-  };
-  matches.b_ids = join(b_ids, torch::kLong);
-  matches.i_ids = join(i_ids, torch::kLong);
-  matches.j_ids = join(j_ids, torch::kLong);
-  matches.mconf = join(mconf, torch::kFloat32);
+  matches.b_ids = LongTensor(b_ids);
+  matches.i_ids = LongTensor(i_ids);
+  matches.j_ids = LongTensor(j_ids);
+  matches.mconf = torch::tensor(mconf, torch::kFloat32).view(-1);
   return matches;
 }
 

@@ -1,7 +1,9 @@
 // Dual-softmax coarse matching without the [L, S] confidence matrix: the similarity is computed in
 // row blocks and reduced to row and column log-sum-exps and maxima of log P, so that big images
-// (1600x1200: 30000^2 entries, 3.6 GB in float32) match in bounded memory. Gives the matches of
-// DualSoftmaxConfidence + ExtractCoarseMatches up to float32 rounding.
+// (1600x1200: 30000^2 entries, 3.6 GB in float32) match in bounded memory. Two vectorised passes
+// over each block (dual_softmax_kernel.h) after its product; padded tokens are left out before
+// the product. Gives the matches of DualSoftmaxConfidence + ExtractCoarseMatches up to float32
+// rounding.
 #pragma once
 
 #include <torch/torch.h>

@@ -1,8 +1,10 @@
 #include "matcher/inference_optimization.h"
 
+#include <ATen/Parallel.h>
 #include <cpuid.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 
 #include "matcher/fine_matching.h"
@@ -384,21 +386,39 @@ torch::Tensor GatherWindowsUnpadded(const torch::Tensor& feat, const torch::Tens
                                     int stride) {
   const int64_t batch = feat.size(0), channels = feat.size(1);
   const int64_t hf = feat.size(2), wf = feat.size(3), radius = window / 2;
-  const auto long_opts = torch::TensorOptions().dtype(torch::kLong).device(feat.device());
-  const torch::Tensor xc = torch::remainder(ids, coarse_grid.width) * stride;
-  const torch::Tensor yc = torch::div(ids, coarse_grid.width, "floor") * stride;
-  const torch::Tensor offsets = torch::arange(-radius, window - radius, long_opts);
-  const torch::Tensor rows = yc.view({-1, 1, 1}) + offsets.view({1, -1, 1});  // [M, w, 1]
-  const torch::Tensor cols = xc.view({-1, 1, 1}) + offsets.view({1, 1, -1});  // [M, 1, w]
-  const torch::Tensor inside = (rows >= 0) & (rows < hf) & (cols >= 0) & (cols < wf);
-  const torch::Tensor flat =
-      (b_ids.view({-1, 1, 1}) * hf + rows.clamp(0, hf - 1)) * wf + cols.clamp(0, wf - 1);
-  // A view for channels-last maps, one copy otherwise.
-  const torch::Tensor table = feat.permute({0, 2, 3, 1}).reshape({batch * hf * wf, channels});
-  const int64_t m = ids.size(0);
-  return table.index_select(0, flat.reshape({-1}))
-      .view({m, window * window, channels})
-      .mul_(inside.reshape({m, window * window, 1}).to(feat.dtype()));
+  const int64_t m = ids.size(0), taps = int64_t{window} * window;
+  // Rows of channels: a view of channels-last maps, one copy otherwise.
+  const torch::Tensor table =
+      feat.permute({0, 2, 3, 1}).reshape({batch * hf * wf, channels}).contiguous();
+  torch::Tensor out = torch::empty({m, taps, channels}, table.options());
+  const torch::Tensor b_c = b_ids.to(torch::kLong).contiguous();
+  const torch::Tensor id_c = ids.to(torch::kLong).contiguous();
+  const int64_t* bp = b_c.data_ptr<int64_t>();
+  const int64_t* ip = id_c.data_ptr<int64_t>();
+  // Plain row copies by bytes (the same for every dtype; zero bits are 0 in float and bf16):
+  // index_select followed by a masking multiply cost about 15 ms per 1000 loflat windows.
+  const auto row_bytes = static_cast<size_t>(channels * table.element_size());
+  const auto* src = static_cast<const char*>(table.data_ptr());
+  auto* dst = static_cast<char*>(out.data_ptr());
+  at::parallel_for(0, m, 16, [&](int64_t begin, int64_t end) {
+    for (int64_t k = begin; k < end; ++k) {
+      const int64_t yc = ip[k] / coarse_grid.width * stride;
+      const int64_t xc = ip[k] % coarse_grid.width * stride;
+      char* o = dst + static_cast<size_t>(k * taps) * row_bytes;
+      for (int64_t dy = -radius; dy < window - radius; ++dy) {
+        for (int64_t dx = -radius; dx < window - radius; ++dx, o += row_bytes) {
+          const int64_t y = yc + dy, x = xc + dx;
+          if (y < 0 || y >= hf || x < 0 || x >= wf) {
+            std::memset(o, 0, row_bytes);
+          } else {
+            std::memcpy(o, src + static_cast<size_t>((bp[k] * hf + y) * wf + x) * row_bytes,
+                        row_bytes);
+          }
+        }
+      }
+    }
+  });
+  return out;
 }
 
 InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& options)

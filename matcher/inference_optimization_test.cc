@@ -170,6 +170,9 @@ TEST(GatherWindowsUnpadded, EqualsGatherWindows) {
   EXPECT_TRUE(torch::equal(
       GatherWindowsUnpadded(feat.contiguous(torch::MemoryFormat::ChannelsLast), b, ids, grid, 5, 4),
       expected));
+  // Row copies by bytes: bf16 maps too.
+  EXPECT_TRUE(torch::equal(GatherWindowsUnpadded(feat.to(torch::kBFloat16), b, ids, grid, 5, 4),
+                           expected.to(torch::kBFloat16)));
 }
 
 TEST(Precision, ResolvesAndParses) {

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "matcher/kernel_multiversion.h"
+
 namespace loflat {
 namespace {
 
@@ -36,21 +38,11 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
     Fail(name + "kv_scale and k_scale need one value per batch element");
 }
 
-// The inner loops, compiled also for AVX-512 (x86-64-v4) and AVX2+FMA and picked at load time
-// (the build's baseline is plain x86-64, whose SSE2 code ran these at about 3 GFLOP/s).
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define LOFLAT_MULTIVERSION \
-  __attribute__((target_clones("arch=x86-64-v4", "arch=haswell", "default")))
-#else
-#define LOFLAT_MULTIVERSION
-#endif
-
 // The per-head loops are templates on the head size: kDh > 0 fixes it at compile time, 0 reads
 // it from the argument. 32-wide heads (the loflat coarse transformer) are specialised: measured
 // 1.25x faster forward and 1.7x backward there; 16-wide ones ran 1.5x slower backward fully
 // unrolled and keep the general loops. Always inlined into the multiversioned instantiations
-// below, so that they are compiled for each instruction set.
-#define LOFLAT_INLINE inline __attribute__((always_inline))
+// below (kernel_multiversion.h), so that they are compiled for each instruction set.
 
 // Tokens that the specialised forward loops take together: each row of KV is then loaded and
 // stored once per block instead of once per token (one load and one store per FMA made the

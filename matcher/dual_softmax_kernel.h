@@ -1,0 +1,35 @@
+// Vectorised passes of the dual-softmax coarse matching over a block of the similarity matrix
+// (`rows` x `cols` floats, row-major). Each call is single-threaded: callers split the rows among
+// threads, give each thread its own column state and merge those at the end.
+#pragma once
+
+#include <cstdint>
+
+namespace loflat {
+
+// e^x in place, to about 2 ulp for x in [-87, 88]; inputs below -87 give e^-87 (1.6e-38) and
+// above 88 give e^88, which the callers (sums of e^(x - max)) never reach.
+void ExpInPlace(float* x, int64_t n);
+
+// Column log-sum-exps kept online: lse_j = max_j + log(sum_j), with sum_j of e^(sim - max_j).
+// Start from max -inf and sum 0.
+struct ColumnLseState {
+  float* max;
+  float* sum;
+};
+
+// Adds the block to the column state and writes each row's log-sum-exp to row_lse. scratch holds
+// 2 * cols floats.
+void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
+                       ColumnLseState columns, float* scratch);
+
+// into = into + from (as log-sum-exps), column by column.
+void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into);
+
+// With log P = 2 sim - row_lse_i - col_lse_j: each row's maximum and the first column holding it,
+// and the column maxima merged into col_max (start from -inf). scratch holds cols floats.
+void LogConfidenceMaxima(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
+                         const float* col_lse, float* row_max, int64_t* row_argmax, float* col_max,
+                         float* scratch);
+
+}  // namespace loflat

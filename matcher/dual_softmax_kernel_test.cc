@@ -1,0 +1,110 @@
+// The dual-softmax passes against float64 computations of the same quantities.
+#include "matcher/dual_softmax_kernel.h"
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+namespace loflat {
+namespace {
+
+constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+
+TEST(DualSoftmaxKernel, ExpMatchesTheLibraryToAFewUlp) {
+  std::vector<float> x;
+  for (float v = -87.0f; v <= 88.0f; v += 0.01731f) x.push_back(v);
+  x.push_back(0.0f);
+  std::vector<float> y = x;
+  ExpInPlace(y.data(), static_cast<int64_t>(y.size()));
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double expected = std::exp(static_cast<double>(x[i]));
+    ASSERT_NEAR(y[i] / expected, 1.0, 5e-7) << "x = " << x[i];
+  }
+  EXPECT_EQ(y.back(), 1.0f);
+  std::vector<float> low = {-1e30f, kNegInf, -87.5f};
+  ExpInPlace(low.data(), 3);
+  for (const float v : low) EXPECT_LE(v, 2e-38f);
+}
+
+struct Sim {
+  int64_t rows, cols;
+  torch::Tensor values;  // [rows, cols] float32
+};
+
+Sim RandomSim(int64_t rows, int64_t cols, uint64_t seed) {
+  torch::manual_seed(seed);
+  // Wide range, as with temperature 0.1: entries far below the row and column maxima too.
+  return {rows, cols, torch::randn({rows, cols}) * 12};
+}
+
+// Row log-sum-exps written directly and the column state of each part merged, for rows split
+// between two "threads" at `split`.
+void RunLse(const Sim& s, int64_t split, std::vector<float>& row_lse, std::vector<float>& col_lse) {
+  const int64_t c = s.cols;
+  std::vector<float> max_a(c, kNegInf), sum_a(c, 0.0f), max_b(c, kNegInf), sum_b(c, 0.0f);
+  std::vector<float> scratch(2 * c);
+  row_lse.assign(s.rows, 0.0f);
+  const float* sim = s.values.data_ptr<float>();
+  AccumulateDualLse(sim, split, c, row_lse.data(), {max_a.data(), sum_a.data()}, scratch.data());
+  AccumulateDualLse(sim + split * c, s.rows - split, c, row_lse.data() + split,
+                    {max_b.data(), sum_b.data()}, scratch.data());
+  MergeColumnLse({max_b.data(), sum_b.data()}, c, {max_a.data(), sum_a.data()});
+  col_lse.resize(c);
+  for (int64_t j = 0; j < c; ++j) col_lse[j] = max_a[j] + std::log(sum_a[j]);
+}
+
+TEST(DualSoftmaxKernel, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
+  // Sizes off the 16 lanes and the 16-row step; splits at 0 (one part empty) and inside.
+  for (const auto& [rows, cols] : {std::pair<int64_t, int64_t>{41, 37}, {16, 16}, {3, 70}}) {
+    const Sim s = RandomSim(rows, cols, 3 + rows);
+    const torch::Tensor sim64 = s.values.to(torch::kFloat64);
+    const torch::Tensor ref_rows = torch::logsumexp(sim64, 1),
+                        ref_cols = torch::logsumexp(sim64, 0);
+    for (const int64_t split : {int64_t{0}, rows / 2, rows - 1}) {
+      std::vector<float> row_lse, col_lse;
+      RunLse(s, split, row_lse, col_lse);
+      for (int64_t i = 0; i < rows; ++i)
+        ASSERT_NEAR(row_lse[i], ref_rows[i].item<double>(), 2e-5 * (1 + std::abs(row_lse[i])));
+      for (int64_t j = 0; j < cols; ++j)
+        ASSERT_NEAR(col_lse[j], ref_cols[j].item<double>(), 2e-5 * (1 + std::abs(col_lse[j])))
+            << "column " << j << ", split " << split;
+    }
+  }
+}
+
+TEST(DualSoftmaxKernel, LogConfidenceMaximaAndFirstColumnOfTies) {
+  const Sim s = RandomSim(23, 45, 9);
+  std::vector<float> row_lse, col_lse;
+  RunLse(s, 11, row_lse, col_lse);
+  // A tie: row 5 gets its maximum entry copied to a later column.
+  torch::Tensor sim = s.values.clone();
+  const int64_t first = sim[5].argmax().item<int64_t>();
+  const int64_t later = first + 1 < s.cols ? first + 1 : first - 1;
+  sim[5][later] = sim[5][first].item<float>();
+  col_lse[later] = col_lse[first];  // keep the two entries' log P equal
+
+  std::vector<float> row_max(s.rows), col_max(s.cols, kNegInf), scratch(s.cols);
+  std::vector<int64_t> row_arg(s.rows);
+  LogConfidenceMaxima(sim.data_ptr<float>(), s.rows, s.cols, row_lse.data(), col_lse.data(),
+                      row_max.data(), row_arg.data(), col_max.data(), scratch.data());
+
+  const torch::Tensor logp = 2 * sim.to(torch::kFloat64) -
+                             torch::tensor(row_lse).to(torch::kFloat64).unsqueeze(1) -
+                             torch::tensor(col_lse).to(torch::kFloat64).unsqueeze(0);
+  for (int64_t i = 0; i < s.rows; ++i) {
+    ASSERT_NEAR(row_max[i], logp[i].max().item<double>(), 1e-4) << "row " << i;
+    if (i == 5) {
+      EXPECT_EQ(row_arg[i], std::min(first, later));
+    } else {
+      EXPECT_EQ(row_arg[i], logp[i].argmax().item<int64_t>()) << "row " << i;
+    }
+  }
+  for (int64_t j = 0; j < s.cols; ++j)
+    ASSERT_NEAR(col_max[j], std::get<0>(logp.max(0))[j].item<double>(), 1e-4) << "column " << j;
+}
+
+}  // namespace
+}  // namespace loflat

@@ -1,6 +1,7 @@
 # matcher/: the LoFLAT network, its weights, preprocessing and inference.
 add_library(loflat_matcher
   attention.cc
+  bf16_conversion.cc
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
@@ -58,6 +59,7 @@ endforeach()
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_matcher_tests
     attention_test.cc
+    bf16_conversion_test.cc
     coarse_matching_test.cc
     coarse_matching_streamed_test.cc
     cpu_allocator_test.cc

@@ -25,12 +25,16 @@ struct Block {
 };
 
 // The similarity of f0 [L, C] and f1 [S, C] in row blocks, kept between the passes when it fits.
+// Each block is a 1x1 convolution of f1 as a [1, C, S, 1] image with the block's rows of f0 as
+// filters: oneDNN's convolution ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for
+// 4800 x 4800 x 256), and on LibTorch's own OpenMP threads (OpenBLAS's spin after a call and
+// slowed the stages that followed).
 class SimilarityBlocks {
  public:
   SimilarityBlocks(torch::Tensor f0, const torch::Tensor& f1,
                    const StreamedMatchingOptions& options)
-      : f0_(std::move(f0)), f1t_(f1.t().contiguous()) {
-    const int64_t rows = f0_.size(0), cols = f1t_.size(1);
+      : f0_(std::move(f0)), f1_image_(f1.t().contiguous().view({1, f1.size(1), f1.size(0), 1})) {
+    const int64_t rows = f0_.size(0), cols = f1_image_.size(2);
     const int64_t step = std::max<int64_t>(1, options.block_elements / std::max<int64_t>(cols, 1));
     for (int64_t r = 0; r < rows; r += step) blocks_.push_back({r, std::min(rows, r + step)});
     cache_ = rows * cols * 4 <= options.cache_bytes;
@@ -43,13 +47,14 @@ class SimilarityBlocks {
   torch::Tensor Get(size_t index) {
     if (cache_ && cached_[index].defined()) return cached_[index];
     const Block& b = blocks_[index];
-    torch::Tensor sim = torch::matmul(f0_.slice(0, b.begin, b.end), f1t_);
+    const torch::Tensor filters = f0_.slice(0, b.begin, b.end).unsqueeze(-1).unsqueeze(-1);
+    torch::Tensor sim = torch::conv2d(f1_image_, filters).view({b.end - b.begin, -1});
     if (cache_) cached_[index] = sim;
     return sim;
   }
 
  private:
-  torch::Tensor f0_, f1t_;
+  torch::Tensor f0_, f1_image_;
   std::vector<Block> blocks_;
   bool cache_ = false;
   std::vector<torch::Tensor> cached_;

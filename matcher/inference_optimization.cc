@@ -7,6 +7,7 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "matcher/bf16_conversion.h"
 #include "matcher/fine_matching.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/position_encoding.h"
@@ -46,9 +47,7 @@ torch::Tensor Param(nn::Module& module, const std::string& name) {
 // x [..., in] times w_t [in, out] (stored in the compute dtype), float32 result.
 torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w_t) {
   torch::Tensor x2 = x.reshape({-1, x.size(-1)});
-  if (x2.scalar_type() != w_t.scalar_type()) x2 = x2.to(w_t.scalar_type());
-  torch::Tensor y = torch::mm(x2, w_t);
-  if (y.scalar_type() != torch::kFloat32) y = y.to(torch::kFloat32);
+  torch::Tensor y = ToFloat32(torch::mm(ConvertTo(x2, w_t.scalar_type()), w_t));
   std::vector<int64_t> sizes = x.sizes().vec();
   sizes.back() = w_t.size(1);
   return y.view(sizes);
@@ -190,7 +189,7 @@ FusedBackbone::FusedBackbone(nn::Module& backbone, const BackboneConfig& config,
 
 BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
   torch::NoGradGuard no_grad;
-  torch::Tensor x = stem_(image.to(torch::kFloat32)).relu_().to(dtype_);
+  torch::Tensor x = ConvertTo(stem_(ToFloat32(image)).relu_(), dtype_);
   if (channels_last_) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
   std::vector<torch::Tensor> outputs;  // 1/2, 1/4, 1/8
   for (const auto& stage : stages_) {
@@ -205,11 +204,11 @@ BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
   torch::Tensor f4 = layer2_out_(outputs[1]).add_(Upsample2x(coarse));
   f4 = layer2_merge_a_(f4);
   f4 = layer2_merge_b_(torch::leaky_relu_(f4, 0.01));
-  torch::Tensor fine =
-      layer1_out_(outputs[0].to(fine_head_dtype_)).add_(Upsample2x(f4.to(fine_head_dtype_)));
+  torch::Tensor fine = layer1_out_(ConvertTo(outputs[0], fine_head_dtype_))
+                           .add_(Upsample2x(ConvertTo(f4, fine_head_dtype_)));
   fine = layer1_merge_a_(fine);
   fine = layer1_merge_b_(torch::leaky_relu_(fine, 0.01));
-  return {coarse.to(torch::kFloat32), fine.to(torch::kFloat32)};
+  return {ToFloat32(coarse), ToFloat32(fine)};
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "matcher/bf16_conversion.h"
 #include "matcher/kernel_multiversion.h"
 
 namespace loflat {
@@ -20,7 +21,7 @@ namespace {
 
 // Float32 with a contiguous channel dimension; a copy only when that does not already hold.
 torch::Tensor Float32Rows(const torch::Tensor& x) {
-  torch::Tensor y = x.to(torch::kFloat32);
+  torch::Tensor y = ToFloat32(x);
   if (y.stride(2) != 1) y = y.contiguous();
   return y;
 }
@@ -367,7 +368,7 @@ torch::Tensor FusedLinearAttention(const torch::Tensor& q_in, const torch::Tenso
               op + b * l * c + h * dh, c, num.data());
     }
   });
-  return out.to(q_in.scalar_type());
+  return ConvertTo(out, q_in.scalar_type());
 }
 
 LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,

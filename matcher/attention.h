@@ -22,8 +22,7 @@ class AttentionBase : public torch::nn::Module {
  public:
   virtual torch::Tensor Attend(const torch::Tensor& q, const torch::Tensor& k,
                                const torch::Tensor& v, const torch::Tensor& q_mask,
-                               const torch::Tensor& kv_mask, GridSize q_grid,
-                               GridSize kv_grid) = 0;
+                               const torch::Tensor& kv_mask, GridSize q_grid, GridSize kv_grid) = 0;
 };
 
 // LoFTR's linear attention ("Transformers are RNNs"): phi(x) = elu(x) + 1,

@@ -77,8 +77,8 @@ torch::Tensor ReferenceAttention(const Reference& ref, const torch::Tensor& q,
       const auto phi_q = ref.focused ? ReferenceFocusedFeature(&qa[b][l][0], ref.scale)
                                      : ReferenceEluFeature(&qa[b][l][0]);
       for (int64_t h = 0; h < kHeads; ++h) {
-        double denom = ref.focused ? n_valid * FocusedLinearAttentionImpl::kEps
-                                   : LinearAttentionImpl::kEps;
+        double denom =
+            ref.focused ? n_valid * FocusedLinearAttentionImpl::kEps : LinearAttentionImpl::kEps;
         std::vector<double> num(dh, 0.0);
         for (int64_t s = 0; s < ns; ++s) {
           if (!valid(s)) continue;
@@ -195,8 +195,8 @@ TEST(FocusedLinearAttention, CrossAttentionBetweenDifferentTokenCounts) {
   const torch::Tensor q = RandomTokens(1, g.tokens(), 12), k = RandomTokens(1, g.tokens(), 13),
                       v = RandomTokens(1, g.tokens(), 14);
   const torch::Tensor out = attn->Attend(q, k, v, {}, {}, g, g);
-  EXPECT_TRUE(torch::allclose(out, ReferenceAttention(ReferenceOf(attn), q, k, v, {}, g), 1e-10,
-                              1e-10));
+  EXPECT_TRUE(
+      torch::allclose(out, ReferenceAttention(ReferenceOf(attn), q, k, v, {}, g), 1e-10, 1e-10));
   // Different grids: the DWConv map is resized to the query grid; shapes stay consistent.
   const GridSize gs{2, 6};
   const torch::Tensor k2 = RandomTokens(1, gs.tokens(), 15), v2 = RandomTokens(1, gs.tokens(), 16);

@@ -7,7 +7,9 @@ namespace {
 
 using torch::indexing::Slice;
 
-int64_t Cell(GridSize g, int64_t x, int64_t y) { return y * g.width + x; }
+int64_t Cell(GridSize g, int64_t x, int64_t y) {
+  return y * g.width + x;
+}
 
 std::set<std::tuple<int64_t, int64_t, int64_t>> MatchSet(const CoarseMatches& m) {
   std::set<std::tuple<int64_t, int64_t, int64_t>> s;
@@ -24,8 +26,8 @@ TEST(DualSoftmax, MatchesExplicitComputation) {
   const torch::Tensor conf = DualSoftmaxConfidence(f0, f1, {}, {}, 0.1);
   for (int64_t b = 0; b < 2; ++b) {
     const torch::Tensor sim = torch::matmul(f0[b] / 2.0, (f1[b] / 2.0).t()) / 0.1;  // 1/sqrt(4)
-    const torch::Tensor expected = sim.exp() / sim.exp().sum(0, true) * sim.exp() /
-                                   sim.exp().sum(1, true);
+    const torch::Tensor expected =
+        sim.exp() / sim.exp().sum(0, true) * sim.exp() / sim.exp().sum(1, true);
     EXPECT_TRUE(torch::allclose(conf[b], expected, 1e-12, 1e-12));
   }
 }
@@ -37,8 +39,8 @@ TEST(DualSoftmax, PaddedTokensGetNoConfidenceAndChangeNothing) {
   const torch::Tensor m0 = torch::tensor({{true, true, true, true, false, false}});
   const torch::Tensor m1 = torch::tensor({{true, true, true, false, false}});
   const torch::Tensor conf = DualSoftmaxConfidence(f0, f1, m0, m1, 0.1);
-  const torch::Tensor plain = DualSoftmaxConfidence(f0.slice(1, 0, 4), f1.slice(1, 0, 3), {}, {},
-                                                    0.1);
+  const torch::Tensor plain =
+      DualSoftmaxConfidence(f0.slice(1, 0, 4), f1.slice(1, 0, 3), {}, {}, 0.1);
   EXPECT_TRUE(torch::allclose(conf.index({Slice(), Slice(0, 4), Slice(0, 3)}), plain));
   EXPECT_LT(conf.index({Slice(), Slice(), Slice(3)}).max().item<double>(), 1e-12);
 }
@@ -52,10 +54,10 @@ class PlantedConfidence : public ::testing::Test {
 
 TEST_F(PlantedConfidence, ThresholdBorderAndMutualCheck) {
   const int64_t a = Cell(g, 3, 2), b = Cell(g, 4, 3);
-  Plant(a, b, 0.9);                              // kept
-  Plant(Cell(g, 2, 3), Cell(g, 2, 2), 0.15);     // below the threshold
-  Plant(Cell(g, 0, 3), Cell(g, 3, 3), 0.8);      // image-0 cell on the left border
-  Plant(Cell(g, 3, 3), Cell(g, 6, 3), 0.8);      // image-1 cell on the right border
+  Plant(a, b, 0.9);                           // kept
+  Plant(Cell(g, 2, 3), Cell(g, 2, 2), 0.15);  // below the threshold
+  Plant(Cell(g, 0, 3), Cell(g, 3, 3), 0.8);   // image-0 cell on the left border
+  Plant(Cell(g, 3, 3), Cell(g, 6, 3), 0.8);   // image-1 cell on the right border
   // Not mutual: row c's best column is d, but column d's best row is e.
   const int64_t c = Cell(g, 2, 2), d = Cell(g, 3, 2), e = Cell(g, 4, 2);
   Plant(c, d, 0.5);

@@ -12,7 +12,9 @@ torch::Tensor AtLeastFloat32(const torch::Tensor& t) {
              : t;
 }
 
-nn::Linear LinearNoBias(int in, int out) { return nn::Linear(nn::LinearOptions(in, out).bias(false)); }
+nn::Linear LinearNoBias(int in, int out) {
+  return nn::Linear(nn::LinearOptions(in, out).bias(false));
+}
 
 std::shared_ptr<AttentionBase> MakeAttention(const TransformerConfig& c) {
   if (c.attention == AttentionType::kFocused) {
@@ -31,8 +33,8 @@ EncoderLayerImpl::EncoderLayerImpl(const TransformerConfig& c) {
   v_proj_ = register_module("v_proj", LinearNoBias(d, d));
   attention_ = register_module("attention", MakeAttention(c));
   merge_ = register_module("merge", LinearNoBias(d, d));
-  mlp_ = register_module("mlp", nn::Sequential(LinearNoBias(2 * d, 2 * d), nn::ReLU(),
-                                               LinearNoBias(2 * d, d)));
+  mlp_ = register_module(
+      "mlp", nn::Sequential(LinearNoBias(2 * d, 2 * d), nn::ReLU(), LinearNoBias(2 * d, d)));
   norm1_ = register_module("norm1", nn::LayerNorm(nn::LayerNormOptions({d})));
   norm2_ = register_module("norm2", nn::LayerNorm(nn::LayerNormOptions({d})));
   ResetLoftrParameters();

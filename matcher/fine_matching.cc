@@ -17,8 +17,8 @@ torch::Tensor FineExpectation(const torch::Tensor& feat0, const torch::Tensor& f
   const torch::Tensor heat = torch::softmax(sim, 1);  // [M, w*w], row-major (row = y)
 
   const torch::Tensor axis = torch::linspace(-1.0, 1.0, window, feat0.options());
-  const torch::Tensor gx = axis.repeat({window});               // column coordinate of token r
-  const torch::Tensor gy = axis.repeat_interleave(window);      // row coordinate of token r
+  const torch::Tensor gx = axis.repeat({window});           // column coordinate of token r
+  const torch::Tensor gy = axis.repeat_interleave(window);  // row coordinate of token r
   const torch::Tensor mu_x = (heat * gx).sum(1);
   const torch::Tensor mu_y = (heat * gy).sum(1);
   const torch::Tensor var_x = (heat * gx * gx).sum(1) - mu_x * mu_x;

@@ -19,10 +19,9 @@ TEST(GatherWindows, EqualsTheReferenceUnfold) {
   const torch::Tensor ids = torch::tensor({0L, 5L, 14L, 23L});
   const torch::Tensor windows = GatherWindows(fine, b, ids, coarse, 5, 4);
   // Reference: unfold kernel 5, stride 4, padding 2 -> [B, C*25, L] -> [B, L, 25, C].
-  const torch::Tensor unfolded =
-      F::unfold(fine, F::UnfoldFuncOptions({5, 5}).stride(4).padding(2))
-          .view({2, 3, 25, coarse.tokens()})
-          .permute({0, 3, 2, 1});
+  const torch::Tensor unfolded = F::unfold(fine, F::UnfoldFuncOptions({5, 5}).stride(4).padding(2))
+                                     .view({2, 3, 25, coarse.tokens()})
+                                     .permute({0, 3, 2, 1});
   for (int64_t m = 0; m < 4; ++m) {
     EXPECT_TRUE(torch::equal(windows[m], unfolded[b[m].item<int64_t>()][ids[m].item<int64_t>()]))
         << "match " << m;

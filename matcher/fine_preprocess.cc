@@ -28,8 +28,7 @@ torch::Tensor GatherWindows(const torch::Tensor& feat, const torch::Tensor& b_id
   return table.index_select(0, flat.reshape({-1})).view({ids.size(0), window * window, channels});
 }
 
-FinePreprocessImpl::FinePreprocessImpl(int coarse_dim, int fine_dim, int window)
-    : window_(window) {
+FinePreprocessImpl::FinePreprocessImpl(int coarse_dim, int fine_dim, int window) : window_(window) {
   down_proj_ = register_module("down_proj", torch::nn::Linear(coarse_dim, fine_dim));
   merge_feat_ = register_module("merge_feat", torch::nn::Linear(2 * fine_dim, fine_dim));
   torch::NoGradGuard no_grad;

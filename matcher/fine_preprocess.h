@@ -21,12 +21,9 @@ class FinePreprocessImpl : public torch::nn::Module {
 
   // fine0/fine1 [B, Cf, Hf, Wf]; coarse0 [B, L, Cc], coarse1 [B, S, Cc] (transformed tokens).
   // Returns the window tokens of both images, [M, window^2, Cf] each.
-  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& fine0,
-                                                  const torch::Tensor& fine1,
-                                                  const torch::Tensor& coarse0,
-                                                  const torch::Tensor& coarse1,
-                                                  const CoarseMatches& matches, GridSize grid0,
-                                                  GridSize grid1);
+  std::pair<torch::Tensor, torch::Tensor> forward(
+      const torch::Tensor& fine0, const torch::Tensor& fine1, const torch::Tensor& coarse0,
+      const torch::Tensor& coarse1, const CoarseMatches& matches, GridSize grid0, GridSize grid1);
 
   int window() const { return window_; }
 

@@ -47,10 +47,10 @@ double BackboneMacs(const BackboneConfig& c, int height, int width) {
       in = out;
     }
   }
-  macs += ConvMacs(n8, 1, d[2], d[2]);                                   // layer3_outconv
-  macs += ConvMacs(n4, 1, d[1], d[2]) + ConvMacs(n4, 3, d[2], d[2]) +    // layer2 merge
+  macs += ConvMacs(n8, 1, d[2], d[2]);                                 // layer3_outconv
+  macs += ConvMacs(n4, 1, d[1], d[2]) + ConvMacs(n4, 3, d[2], d[2]) +  // layer2 merge
           ConvMacs(n4, 3, d[2], d[1]);
-  macs += ConvMacs(n2, 1, d[0], d[1]) + ConvMacs(n2, 3, d[1], d[1]) +    // layer1 merge
+  macs += ConvMacs(n2, 1, d[0], d[1]) + ConvMacs(n2, 3, d[1], d[1]) +  // layer1 merge
           ConvMacs(n2, 3, d[1], d[0]);
   return macs;
 }

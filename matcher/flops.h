@@ -19,7 +19,6 @@ struct StageMacs {
 
 // Sizes of the model inputs (multiples of 8) of images 0 and 1, as (height, width).
 double BackboneMacs(const BackboneConfig& config, int height, int width);
-StageMacs AnalyticMacs(const ModelConfig& config, int height0, int width0, int height1,
-                       int width1);
+StageMacs AnalyticMacs(const ModelConfig& config, int height0, int width0, int height1, int width1);
 
 }  // namespace loflat

@@ -12,9 +12,15 @@ namespace {
 cv::Mat ToGrey8(const cv::Mat& image, const std::string& name) {
   cv::Mat grey;
   switch (image.channels()) {
-    case 1: grey = image; break;
-    case 3: cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY); break;
-    case 4: cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY); break;
+    case 1:
+      grey = image;
+      break;
+    case 3:
+      cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+      break;
+    case 4:
+      cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+      break;
     default:
       throw std::invalid_argument(name + ": unsupported channel count " +
                                   std::to_string(image.channels()));
@@ -22,10 +28,16 @@ cv::Mat ToGrey8(const cv::Mat& image, const std::string& name) {
   if (grey.depth() == CV_8U) return grey;
   cv::Mat out;
   switch (grey.depth()) {
-    case CV_16U: grey.convertTo(out, CV_8U, 1.0 / 257.0); break;
+    case CV_16U:
+      grey.convertTo(out, CV_8U, 1.0 / 257.0);
+      break;
     case CV_32F:
-    case CV_64F: grey.convertTo(out, CV_8U, 255.0); break;  // float images are taken as [0, 1]
-    default: grey.convertTo(out, CV_8U); break;
+    case CV_64F:
+      grey.convertTo(out, CV_8U, 255.0);
+      break;  // float images are taken as [0, 1]
+    default:
+      grey.convertTo(out, CV_8U);
+      break;
   }
   return out;
 }
@@ -85,9 +97,9 @@ PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side, const s
   }
   cv::Mat as_float;
   resized.convertTo(as_float, CV_32F, 1.0 / 255.0);
-  prepared.image = torch::from_blob(as_float.data, {1, 1, as_float.rows, as_float.cols},
-                                    torch::kFloat32)
-                       .clone();
+  prepared.image =
+      torch::from_blob(as_float.data, {1, 1, as_float.rows, as_float.cols}, torch::kFloat32)
+          .clone();
   return prepared;
 }
 

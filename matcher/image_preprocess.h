@@ -2,9 +2,9 @@
 // from model-input pixels to the original image's pixels.
 #pragma once
 
+#include <torch/torch.h>
 #include <opencv2/core.hpp>
 #include <string>
-#include <torch/torch.h>
 
 namespace loflat {
 

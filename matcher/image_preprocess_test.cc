@@ -13,7 +13,7 @@ namespace {
 TEST(ModelInputSize, ResizeLongerSideThenFloorToMultiplesOf8) {
   EXPECT_EQ(ModelInputSize({1000, 750}, 640), cv::Size(640, 480));
   EXPECT_EQ(ModelInputSize({3072, 2048}, 840), cv::Size(840, 560));
-  EXPECT_EQ(ModelInputSize({500, 333}, 0), cv::Size(496, 328));   // no resize: floor only
+  EXPECT_EQ(ModelInputSize({500, 333}, 0), cv::Size(496, 328));    // no resize: floor only
   EXPECT_EQ(ModelInputSize({333, 500}, 500), cv::Size(328, 496));  // portrait
   EXPECT_THROW(ModelInputSize({100, 20}, 0), std::invalid_argument);
   EXPECT_THROW(ModelInputSize({0, 20}, 0), std::invalid_argument);
@@ -67,8 +67,8 @@ TEST(PrepareImage, AcceptsColourSixteenBitAndFloat) {
   cv::Mat colour(64, 80, CV_8UC3, cv::Scalar(10, 200, 30));
   const PreparedImage a = PrepareImage(colour, 0);
   EXPECT_EQ(a.image.sizes(), (std::vector<int64_t>{1, 1, 64, 80}));
-  EXPECT_NEAR(a.image.mean().item<float>(),
-              (0.114 * 10 + 0.587 * 200 + 0.299 * 30) / 255.0, 2.0 / 255);
+  EXPECT_NEAR(a.image.mean().item<float>(), (0.114 * 10 + 0.587 * 200 + 0.299 * 30) / 255.0,
+              2.0 / 255);
   cv::Mat deep(48, 48, CV_16U, cv::Scalar(65535));
   EXPECT_NEAR(PrepareImage(deep, 0).image.mean().item<float>(), 1.0f, 1e-6);
   cv::Mat real(48, 48, CV_32F, cv::Scalar(0.5));
@@ -92,8 +92,8 @@ TEST(ReadGreyImage, ErrorsNameTheFile) {
   std::ofstream(empty).close();
   std::ofstream(garbage) << "this is not an image";
   cv::imwrite(good, cv::Mat(40, 48, CV_8UC3, cv::Scalar(1, 2, 3)));
-  for (const auto& [path, words] : {std::pair{missing, "does not exist"}, {empty, "empty"},
-                                    {garbage, "cannot be decoded"}}) {
+  for (const auto& [path, words] :
+       {std::pair{missing, "does not exist"}, {empty, "empty"}, {garbage, "cannot be decoded"}}) {
     try {
       ReadGreyImage(path);
       FAIL() << path << " must be refused";

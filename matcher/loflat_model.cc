@@ -16,7 +16,9 @@ torch::Tensor FlattenMask(const torch::Tensor& mask) {
   return mask.defined() ? mask.flatten(1).to(torch::kBool) : torch::Tensor();
 }
 
-GridSize GridOf(const torch::Tensor& map) { return {map.size(2), map.size(3)}; }
+GridSize GridOf(const torch::Tensor& map) {
+  return {map.size(2), map.size(3)};
+}
 
 }  // namespace
 
@@ -25,13 +27,15 @@ LoflatModelImpl::LoflatModelImpl(ModelConfig config) : config_(std::move(config)
   backbone_ = register_module("backbone", ResNetFpn(config_.backbone));
   loftr_coarse_ = register_module("loftr_coarse", FeatureTransformer(config_.coarse));
   fine_preprocess_ = register_module(
-      "fine_preprocess", FinePreprocess(config_.coarse_dim(), config_.fine_dim(), config_.fine.window));
+      "fine_preprocess",
+      FinePreprocess(config_.coarse_dim(), config_.fine_dim(), config_.fine.window));
   loftr_fine_ = register_module("loftr_fine", FeatureTransformer(config_.fine.transformer));
 }
 
 BackboneFeatures LoflatModelImpl::ExtractFeatures(const torch::Tensor& image) {
   if (image.dim() != 4 || image.size(1) != 1 || image.size(2) % 8 != 0 || image.size(3) % 8 != 0) {
-    throw std::invalid_argument("LoflatModel: images must be [B, 1, H, W] with H, W multiples of 8");
+    throw std::invalid_argument(
+        "LoflatModel: images must be [B, 1, H, W] with H, W multiples of 8");
   }
   return backbone_->forward(image);
 }
@@ -45,10 +49,10 @@ CoarseTokens LoflatModelImpl::TransformCoarse(const torch::Tensor& coarse0,
   t.grid1 = GridOf(coarse1);
   t.mask0 = FlattenMask(mask0);
   t.mask1 = FlattenMask(mask1);
-  std::tie(t.f0, t.f1) = loftr_coarse_->forward(
-      FlattenTokens(AddPositionEncoding(coarse0, config_.position_encoding)),
-      FlattenTokens(AddPositionEncoding(coarse1, config_.position_encoding)), t.mask0, t.mask1,
-      t.grid0, t.grid1);
+  std::tie(t.f0, t.f1) =
+      loftr_coarse_->forward(FlattenTokens(AddPositionEncoding(coarse0, config_.position_encoding)),
+                             FlattenTokens(AddPositionEncoding(coarse1, config_.position_encoding)),
+                             t.mask0, t.mask1, t.grid0, t.grid1);
   return t;
 }
 
@@ -78,8 +82,7 @@ void LoflatModelImpl::RefineFine(const torch::Tensor& fine0, const torch::Tensor
 
 MatchOutput LoflatModelImpl::MatchFeatures(const BackboneFeatures& feats0,
                                            const BackboneFeatures& feats1,
-                                           const torch::Tensor& mask0,
-                                           const torch::Tensor& mask1) {
+                                           const torch::Tensor& mask0, const torch::Tensor& mask1) {
   const CoarseTokens tokens = TransformCoarse(feats0.coarse, feats1.coarse, mask0, mask1);
   MatchOutput out;
   out.conf_matrix = DualSoftmaxConfidence(tokens.f0, tokens.f1, tokens.mask0, tokens.mask1,

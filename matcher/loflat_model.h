@@ -22,10 +22,10 @@ struct CoarseTokens {
 
 struct MatchOutput {
   CoarseMatches coarse;
-  torch::Tensor conf_matrix;        // [B, L, S] dual-softmax confidence
+  torch::Tensor conf_matrix;         // [B, L, S] dual-softmax confidence
   torch::Tensor mkpts0_c, mkpts1_c;  // [M, 2] coarse positions, model-input pixels
   torch::Tensor mkpts0_f, mkpts1_f;  // [M, 2] refined positions, model-input pixels
-  torch::Tensor expec_f;            // [M, 3] (mu_x, mu_y, std) of the fine heatmap
+  torch::Tensor expec_f;             // [M, 3] (mu_x, mu_y, std) of the fine heatmap
 };
 
 class LoflatModelImpl : public torch::nn::Module {

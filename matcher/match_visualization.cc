@@ -65,8 +65,8 @@ cv::Mat DrawMatches(const cv::Mat& image0, const cv::Mat& image1,
     cv::circle(canvas, p1, 2, colour, cv::FILLED, cv::LINE_AA);
   }
 
-  cv::putText(canvas, caption, cv::Point(6, 23), cv::FONT_HERSHEY_SIMPLEX, 0.6,
-              cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  cv::putText(canvas, caption, cv::Point(6, 23), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 0),
+              1, cv::LINE_AA);
   // Colour bar: confidence 0 (left) to 1 (right).
   const int bar_y = canvas.rows - kBar - 2, bar_x = 60, bar_w = std::max(10, width - 2 * bar_x);
   for (int x = 0; x < bar_w; ++x) {

@@ -72,7 +72,8 @@ void ModelConfig::Validate() const {
   Require(fine.transformer.d_model == fine_dim(), name,
           "fine.transformer.d_model must equal backbone.block_dims[0] (the 1/2 feature width)");
   for (const TransformerConfig* t : {&coarse, &fine.transformer}) {
-    Require(t->nhead > 0 && t->d_model % t->nhead == 0, name, "d_model must divide into nhead heads");
+    Require(t->nhead > 0 && t->d_model % t->nhead == 0, name,
+            "d_model must divide into nhead heads");
     Require(!t->layers.empty(), name, "a transformer needs at least one layer");
     Require(t->focusing_factor >= 1.0, name, "focusing_factor must be >= 1");
     Require(t->dwconv_kernel >= 1 && t->dwconv_kernel % 2 == 1, name,
@@ -105,7 +106,9 @@ ModelConfig ModelConfig::Preset(const std::string& name) {
   return config;
 }
 
-std::vector<std::string> ModelConfig::PresetNames() { return {"loflat", "loflat-s", "loftr"}; }
+std::vector<std::string> ModelConfig::PresetNames() {
+  return {"loflat", "loflat-s", "loftr"};
+}
 
 std::string ToString(AttentionType type) {
   return type == AttentionType::kLinear ? "linear" : "focused";

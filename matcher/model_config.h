@@ -16,7 +16,7 @@ enum class PositionEncodingVariant { kFixed, kLegacy };
 enum class LayerType { kSelf, kCross };
 
 struct BackboneConfig {
-  int initial_dim = 128;                         // stem output channels (1/2 resolution)
+  int initial_dim = 128;                            // stem output channels (1/2 resolution)
   std::array<int, 3> block_dims = {128, 196, 256};  // stages at 1/2, 1/4, 1/8
   std::array<int, 3> blocks_per_stage = {2, 2, 2};
 };

@@ -29,7 +29,9 @@ void ExpectValuesAt(PositionEncodingVariant variant) {
   }
 }
 
-TEST(SinePositionEncoding, FixedVariantValues) { ExpectValuesAt(PositionEncodingVariant::kFixed); }
+TEST(SinePositionEncoding, FixedVariantValues) {
+  ExpectValuesAt(PositionEncodingVariant::kFixed);
+}
 
 TEST(SinePositionEncoding, LegacyVariantValues) {
   ExpectValuesAt(PositionEncodingVariant::kLegacy);
@@ -57,8 +59,8 @@ TEST(SinePositionEncoding, GridsBeyondTheReferenceBuffer) {
 TEST(SinePositionEncoding, AddedToFeatures) {
   const torch::Tensor features = torch::ones({2, 8, 3, 5});
   const torch::Tensor out = AddPositionEncoding(features, PositionEncodingVariant::kFixed);
-  EXPECT_TRUE(torch::allclose(out[1] - 1, SinePositionEncoding(8, 3, 5,
-                                                               PositionEncodingVariant::kFixed)));
+  EXPECT_TRUE(
+      torch::allclose(out[1] - 1, SinePositionEncoding(8, 3, 5, PositionEncodingVariant::kFixed)));
 }
 
 }  // namespace

@@ -11,8 +11,8 @@
 namespace loflat {
 
 struct TensorFile {
-  std::map<std::string, torch::Tensor> tensors;     // CPU, contiguous
-  std::map<std::string, std::string> metadata;      // the header's "__metadata__"
+  std::map<std::string, torch::Tensor> tensors;  // CPU, contiguous
+  std::map<std::string, std::string> metadata;   // the header's "__metadata__"
 };
 
 // Supported dtypes: F32, F16, BF16, F64, I64, I32, U8, BOOL. Throws std::runtime_error naming the

@@ -102,7 +102,8 @@ void SaveWeights(torch::nn::Module& module, const std::string& path,
 std::map<std::string, std::string> ReadWeightsMetadata(const std::string& path) {
   const auto metadata = ReadSafetensorsMetadata(path);
   if (metadata.count("format") == 0 || metadata.at("format") != "loflat-weights") {
-    throw std::runtime_error("'" + path + "' is a safetensors file but not loflat weights "
+    throw std::runtime_error("'" + path +
+                             "' is a safetensors file but not loflat weights "
                              "(metadata 'format' is not 'loflat-weights')");
   }
   return metadata;

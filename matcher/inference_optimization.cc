@@ -44,17 +44,29 @@ torch::Tensor Param(nn::Module& module, const std::string& name) {
   return found->detach();
 }
 
-// x [..., in] times w_t [in, out] (stored in the compute dtype), float32 result.
-torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w_t) {
-  torch::Tensor x2 = x.reshape({-1, x.size(-1)});
-  torch::Tensor y = ToFloat32(torch::mm(ConvertTo(x2, w_t.scalar_type()), w_t));
+// x [..., in] times w^T for a weight w [out, in] held as a 1x1 convolution filter [out, in, 1, 1]
+// in the compute dtype (ProductWeight); float32 result. In float32 the rows of x are a
+// channels-last [1, in, N, 1] image and the product runs as oneDNN's 1x1 convolution with no
+// copy: measured here 2.1-3.4x faster than torch::mm, whose OpenBLAS sgemm reaches ~180 GFLOP/s.
+// bf16 products stay with torch::mm (oneDNN's matmul), which ran the fast path's stages faster.
+torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w) {
+  const int64_t in = x.size(-1), out = w.size(0);
   std::vector<int64_t> sizes = x.sizes().vec();
-  sizes.back() = w_t.size(1);
-  return y.view(sizes);
+  sizes.back() = out;
+  const torch::Tensor rows = ConvertTo(x.reshape({-1, in}), w.scalar_type());
+  const int64_t n = rows.size(0);
+  if (n == 0) return torch::empty(sizes);
+  if (w.scalar_type() != torch::kFloat32) {
+    return ToFloat32(torch::mm(rows, w.view({out, in}).t())).view(sizes);
+  }
+  const torch::Tensor image = rows.view({1, n, 1, in}).permute({0, 3, 1, 2});
+  const torch::Tensor y = torch::conv2d(image, w).permute({0, 2, 3, 1});  // [1, N, 1, out]
+  return y.reshape({n, out}).view(sizes);
 }
 
-torch::Tensor Transposed(const torch::Tensor& w, torch::ScalarType dtype) {
-  return w.t().contiguous().to(dtype);
+// w [out, in] as Product's filter.
+torch::Tensor ProductWeight(const torch::Tensor& w, torch::ScalarType dtype) {
+  return w.contiguous().view({w.size(0), w.size(1), 1, 1}).to(dtype);
 }
 
 torch::Tensor ApplyMask(const torch::Tensor& x, const torch::Tensor& mask) {
@@ -215,12 +227,13 @@ BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
 // Transformer
 
 struct FastTransformer::Layer {
-  torch::Tensor w_self;   // [C, 5C]: q, k, v and the MLP's x-half, from x
-  torch::Tensor w_qh;     // [C, 3C]: q and the MLP's x-half (cross layers)
-  torch::Tensor w_kv;     // [C, 2C]: k and v from the source (cross layers)
+  // Product filters [out, in, 1, 1].
+  torch::Tensor w_self;   // [5C, C]: q, k, v and the MLP's x-half, from x
+  torch::Tensor w_qh;     // [3C, C]: q and the MLP's x-half (cross layers)
+  torch::Tensor w_kv;     // [2C, C]: k and v from the source (cross layers)
   torch::Tensor w_merge;  // [C, C]
-  torch::Tensor w_mlp_m;  // [C, 2C]: the MLP's message-half
-  torch::Tensor w_mlp2;   // [2C, C]
+  torch::Tensor w_mlp_m;  // [2C, C]: the MLP's message-half
+  torch::Tensor w_mlp2;   // [C, 2C]
   torch::Tensor norm1_w, norm1_b, norm2_w, norm2_b;
   double norm1_eps = 1e-5, norm2_eps = 1e-5;
   // Focused attention.
@@ -242,12 +255,12 @@ FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfi
     const torch::Tensor wq = Param(module, "q_proj.weight"), wk = Param(module, "k_proj.weight"),
                         wv = Param(module, "v_proj.weight"), w1 = Param(module, "mlp.0.weight");
     const torch::Tensor w1x = w1.slice(1, 0, c), w1m = w1.slice(1, c, 2 * c);
-    layer->w_self = Transposed(torch::cat({wq, wk, wv, w1x}, 0), dtype);
-    layer->w_qh = Transposed(torch::cat({wq, w1x}, 0), dtype);
-    layer->w_kv = Transposed(torch::cat({wk, wv}, 0), dtype);
-    layer->w_merge = Transposed(Param(module, "merge.weight"), dtype);
-    layer->w_mlp_m = Transposed(w1m, dtype);
-    layer->w_mlp2 = Transposed(Param(module, "mlp.2.weight"), dtype);
+    layer->w_self = ProductWeight(torch::cat({wq, wk, wv, w1x}, 0), dtype);
+    layer->w_qh = ProductWeight(torch::cat({wq, w1x}, 0), dtype);
+    layer->w_kv = ProductWeight(torch::cat({wk, wv}, 0), dtype);
+    layer->w_merge = ProductWeight(Param(module, "merge.weight"), dtype);
+    layer->w_mlp_m = ProductWeight(w1m, dtype);
+    layer->w_mlp2 = ProductWeight(Param(module, "mlp.2.weight"), dtype);
     layer->norm1_w = Param(module, "norm1.weight");
     layer->norm1_b = Param(module, "norm1.bias");
     layer->norm2_w = Param(module, "norm2.weight");
@@ -442,11 +455,11 @@ InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& o
                                             config_.fine.transformer, fine_dtype);
   nn::Module& pre = *FindModule(children, "fine_preprocess");
   const int64_t cf = config_.fine_dim();
-  down_w_ = Transposed(Param(pre, "down_proj.weight"), fine_dtype);
+  down_w_ = ProductWeight(Param(pre, "down_proj.weight"), fine_dtype);
   down_b_ = Param(pre, "down_proj.bias");
   const torch::Tensor merge = Param(pre, "merge_feat.weight");
-  merge_win_w_ = Transposed(merge.slice(1, 0, cf), fine_dtype);
-  merge_ctx_w_ = Transposed(merge.slice(1, cf, 2 * cf), fine_dtype);
+  merge_win_w_ = ProductWeight(merge.slice(1, 0, cf), fine_dtype);
+  merge_ctx_w_ = ProductWeight(merge.slice(1, cf, 2 * cf), fine_dtype);
   merge_b_ = Param(pre, "merge_feat.bias");
 }
 

@@ -133,7 +133,7 @@ class InferenceModel {
   InferenceOptions options_;
   std::unique_ptr<FusedBackbone> backbone_;
   std::unique_ptr<FastTransformer> coarse_, fine_;
-  torch::Tensor down_w_, down_b_;            // fine_preprocess.down_proj, transposed
+  torch::Tensor down_w_, down_b_;            // fine_preprocess.down_proj, as a Product filter
   torch::Tensor merge_win_w_, merge_ctx_w_;  // merge_feat split into window / context halves
   torch::Tensor merge_b_;
 };

@@ -139,9 +139,17 @@ Peaks MeasurePeaks(bool bf16) {
     const torch::Tensor w = (torch::randn({256, 256, 3, 3}) * 0.02).to(type).contiguous(cl);
     const double conv_flops = 2.0 * 256 * 256 * 9 * 120 * 160;
     peaks.conv[type] = BestGflops([&] { torch::conv2d(x, w, {}, 1, 1); }, conv_flops, 3);
+    // The matrix peak is the faster of the two ways the fast path multiplies matrices: torch::mm
+    // (OpenBLAS in float32, oneDNN in bf16) and the same product as a 1x1 oneDNN convolution
+    // over a channels-last image of the rows (float32 products run that way, see Product in
+    // inference_optimization.cc).
     const int64_t n = 2048;
     const torch::Tensor a = torch::randn({n, n}).to(type), b = torch::randn({n, n}).to(type);
-    peaks.matmul[type] = BestGflops([&] { torch::mm(a, b); }, 2.0 * n * n * n, 3);
+    const double mm = BestGflops([&] { torch::mm(a, b); }, 2.0 * n * n * n, 3);
+    const torch::Tensor rows = a.view({1, n, 1, n}).permute({0, 3, 1, 2});
+    const torch::Tensor filters = b.t().contiguous().view({n, n, 1, 1});
+    const double conv1x1 = BestGflops([&] { torch::conv2d(rows, filters); }, 2.0 * n * n * n, 3);
+    peaks.matmul[type] = std::max(mm, conv1x1);
   }
   return peaks;
 }

@@ -3,7 +3,9 @@
 #include <c10/core/Allocator.h>
 #include <c10/core/CPUAllocator.h>
 #include <c10/core/impl/alloc_cpu.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <map>
 #include <mutex>
 
@@ -111,7 +113,14 @@ CachingCpuAllocator* CachingCpuAllocator::instance = nullptr;
 
 }  // namespace
 
+int64_t DefaultCachedBytesCap() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page_size = sysconf(_SC_PAGESIZE);
+  const int64_t physical = pages > 0 && page_size > 0 ? int64_t{pages} * page_size : 0;
+  return std::clamp<int64_t>(physical / 4, int64_t{2} << 30, int64_t{8} << 30);
+}
+
 void InstallCachingCpuAllocator(int64_t max_cached_bytes, int64_t min_block_bytes) {
+  if (max_cached_bytes < 0) max_cached_bytes = DefaultCachedBytesCap();
   static std::once_flag installed;
   std::call_once(installed, [] {
     // Never destroyed: tensors may outlive static destruction.

@@ -19,10 +19,15 @@ struct CachingAllocatorStats {
 
 // Installs the caching allocator as LibTorch's CPU allocator (idempotent; later calls only
 // change the cap). Blocks of at least `min_block_bytes` are cached, up to `max_cached_bytes`
-// in all; beyond the cap the largest free blocks go back to the system. Tensors allocated before
-// keep their own deleters and stay valid.
-void InstallCachingCpuAllocator(int64_t max_cached_bytes = int64_t{2} << 30,
+// in all (negative: DefaultCachedBytesCap()); beyond the cap the largest free blocks go back to
+// the system. Tensors allocated before keep their own deleters and stay valid.
+void InstallCachingCpuAllocator(int64_t max_cached_bytes = -1,
                                 int64_t min_block_bytes = int64_t{1} << 20);
+
+// A quarter of physical memory, within [2, 8] GiB. A fixed 2 GiB was too small for a 1600x1200
+// loflat pair: its activations cycled between the cache and the system, and the backbone ran at
+// about a fifth of the convolution peak.
+int64_t DefaultCachedBytesCap();
 
 // Returns every cached (free) block to the system.
 void ReleaseCachedCpuMemory();

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
+#include <unistd.h>
+
+#include <algorithm>
 
 namespace loflat {
 namespace {
@@ -31,6 +34,12 @@ TEST(CachingCpuAllocator, RespectsTheCap) {
   { const torch::Tensor big = torch::empty({8 << 20}); }  // 32 MB: above the cap, released
   EXPECT_LE(CachingCpuAllocatorStats().cached_bytes, int64_t{8} << 20);
   InstallCachingCpuAllocator();  // back to the default cap for the other tests
+}
+
+TEST(CachingCpuAllocator, DefaultCapIsAQuarterOfMemoryWithinBounds) {
+  const double physical = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * sysconf(_SC_PAGESIZE);
+  const double expected = std::min(std::max(physical / 4, 2.0 * (1 << 30)), 8.0 * (1 << 30));
+  EXPECT_NEAR(static_cast<double>(DefaultCachedBytesCap()), expected, 1.0);
 }
 
 }  // namespace

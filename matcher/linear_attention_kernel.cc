@@ -279,19 +279,29 @@ LOFLAT_INLINE void BackwardHeadBody(
 // unrolled it ran 1.5x slower); their forward gains from the token blocks. ARGS and CALL are
 // parenthesised parameter and argument lists.
 #define LOFLAT_UNPAREN(...) __VA_ARGS__
-#define LOFLAT_EXPAND(list) LOFLAT_UNPAREN list
 #define LOFLAT_HEAD_SIZE_VARIANT(Name, Suffix, kDh, ARGS, CALL) \
   LOFLAT_MULTIVERSION void Name##Suffix(LOFLAT_UNPAREN ARGS) {  \
     Name##Body<kDh>(LOFLAT_UNPAREN CALL);                       \
   }
-#define LOFLAT_HEAD_SIZE_VARIANTS(Name, ARGS, CALL)     \
-  LOFLAT_HEAD_SIZE_VARIANT(Name, 16, 16, ARGS, CALL)    \
-  LOFLAT_HEAD_SIZE_VARIANT(Name, 32, 32, ARGS, CALL)    \
-  LOFLAT_HEAD_SIZE_VARIANT(Name, Any, 0, ARGS, CALL)    \
-  void Name(LOFLAT_UNPAREN ARGS) {                      \
-    if (dh == 16) return Name##16(LOFLAT_UNPAREN CALL); \
-    if (dh == 32) return Name##32(LOFLAT_UNPAREN CALL); \
-    Name##Any(LOFLAT_UNPAREN CALL);                     \
+#define LOFLAT_HEAD_SIZE_CASE(Name, kDh, CALL) \
+  if (dh == kDh) return Name##kDh(LOFLAT_UNPAREN CALL);
+// Forward loops: 16- and 32-wide heads specialised.
+#define LOFLAT_HEAD_SIZE_VARIANTS(Name, ARGS, CALL)  \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, 16, 16, ARGS, CALL) \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, 32, 32, ARGS, CALL) \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, Any, 0, ARGS, CALL) \
+  void Name(LOFLAT_UNPAREN ARGS) {                   \
+    LOFLAT_HEAD_SIZE_CASE(Name, 16, CALL)            \
+    LOFLAT_HEAD_SIZE_CASE(Name, 32, CALL)            \
+    Name##Any(LOFLAT_UNPAREN CALL);                  \
+  }
+// Backward loops: 32-wide heads only.
+#define LOFLAT_HEAD_SIZE_VARIANTS_32(Name, ARGS, CALL) \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, 32, 32, ARGS, CALL)   \
+  LOFLAT_HEAD_SIZE_VARIANT(Name, Any, 0, ARGS, CALL)   \
+  void Name(LOFLAT_UNPAREN ARGS) {                     \
+    LOFLAT_HEAD_SIZE_CASE(Name, 32, CALL)              \
+    Name##Any(LOFLAT_UNPAREN CALL);                    \
   }
 
 LOFLAT_HEAD_SIZE_VARIANTS(AccumulateKv,
@@ -314,12 +324,7 @@ LOFLAT_HEAD_SIZE_VARIANTS(ApplyKv,
 #define LOFLAT_BACKWARD_CALL                                                                     \
   (q, q_stride, k, k_stride, v, v_stride, g, g_stride, l, s, dh, kv, ksum, a, c, out_scale, eps, \
    dq, dk, dv, d_stride, w)
-LOFLAT_HEAD_SIZE_VARIANT(BackwardHead, 32, 32, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
-LOFLAT_HEAD_SIZE_VARIANT(BackwardHead, Any, 0, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
-void BackwardHead(LOFLAT_EXPAND(LOFLAT_BACKWARD_ARGS)) {
-  if (dh == 32) return BackwardHead32(LOFLAT_EXPAND(LOFLAT_BACKWARD_CALL));
-  BackwardHeadAny(LOFLAT_EXPAND(LOFLAT_BACKWARD_CALL));
-}
+LOFLAT_HEAD_SIZE_VARIANTS_32(BackwardHead, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
 
 }  // namespace
 

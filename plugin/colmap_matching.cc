@@ -379,14 +379,17 @@ ColmapMatchSummary MatchIntoDatabase(ColmapDatabase& db, const std::vector<Image
 
     const auto write_start = Clock::now();
     std::set<image_t> touched;
+    for (const PendingPair& pending : batch) {
+      touched.insert(images[pending.pair.a].image_id);
+      touched.insert(images[pending.pair.b].image_id);
+    }
     auto transaction = db.BeginTransaction();
+    // Keypoints first, once per image of the batch (the merger holds them after all its pairs):
+    // the matches are checked against their counts.
+    for (const image_t image : touched) db.WriteKeypoints(image, merger.Keypoints(image));
     for (size_t k = 0; k < batch.size(); ++k) {
       const PendingPair& pending = batch[k];
       const image_t a = images[pending.pair.a].image_id, b = images[pending.pair.b].image_id;
-      touched.insert(a);
-      touched.insert(b);
-      // Keypoints first: the matches are checked against their counts.
-      for (const image_t image : {a, b}) db.WriteKeypoints(image, merger.Keypoints(image));
       if (!pending.matches.empty()) db.WriteMatches(a, b, pending.matches);
       int64_t inliers = 0;
       if (options.verify == VerifyMode::kBuiltin) {

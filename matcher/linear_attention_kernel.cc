@@ -142,28 +142,35 @@ LOFLAT_INLINE void ApplyKvBody(const float* q, int64_t q_stride, int64_t l, int6
   }
 }
 
-// phi_p of one token (see the header); powers 2 and 3 spelt out, std::pow otherwise. The sums
-// and the maximum run over kLanes independent partial results, which the compiler vectorises
-// (a single float accumulator is a serial chain of adds without -ffast-math).
+// r^p for the powers the presets use, spelt out; std::pow otherwise.
+LOFLAT_INLINE float Power(float r, float p) {
+  if (p == 3.0f) return r * r * r;
+  if (p == 2.0f) return r * r;
+  return std::pow(r, p);
+}
+
+// phi_p of one token (see the header) in three sweeps: y with its squared norm and maximum, the
+// powers with their squared norm, the rescaling. The sums and the maximum run over kLanes
+// independent partial results, which the compiler vectorises (a single float accumulator is a
+// serial chain of adds without -ffast-math).
 LOFLAT_MULTIVERSION void FocusedToken(const float* __restrict x, const float* __restrict inv_scale,
                                       int64_t c, float kernel_eps, float p, float* __restrict out) {
   constexpr int64_t kLanes = 16;
   float norm2[kLanes] = {}, peak[kLanes] = {}, pnorm2[kLanes] = {};
-  for (int64_t j = 0; j < c; ++j) {
-    const float y = (std::max(x[j], 0.0f) + kernel_eps) * inv_scale[j];
-    out[j] = y;
-  }
   const int64_t whole = c - c % kLanes;
   for (int64_t j = 0; j < whole; j += kLanes) {
     for (int64_t u = 0; u < kLanes; ++u) {
-      const float y = out[j + u];
+      const float y = (std::max(x[j + u], 0.0f) + kernel_eps) * inv_scale[j + u];
+      out[j + u] = y;
       norm2[u] += y * y;
       peak[u] = peak[u] > y ? peak[u] : y;
     }
   }
   for (int64_t j = whole; j < c; ++j) {
-    norm2[0] += out[j] * out[j];
-    peak[0] = std::max(peak[0], out[j]);
+    const float y = (std::max(x[j], 0.0f) + kernel_eps) * inv_scale[j];
+    out[j] = y;
+    norm2[0] += y * y;
+    peak[0] = std::max(peak[0], y);
   }
   float max_y = 0.0f, sum_y2 = 0.0f;
   for (int64_t u = 0; u < kLanes; ++u) {
@@ -171,23 +178,18 @@ LOFLAT_MULTIVERSION void FocusedToken(const float* __restrict x, const float* __
     sum_y2 += norm2[u];
   }
   const float inv_peak = 1.0f / max_y;
-  if (p == 3.0f) {
-    for (int64_t j = 0; j < c; ++j) {
-      const float r = out[j] * inv_peak;
-      out[j] = r * r * r;
-    }
-  } else if (p == 2.0f) {
-    for (int64_t j = 0; j < c; ++j) {
-      const float r = out[j] * inv_peak;
-      out[j] = r * r;
-    }
-  } else {
-    for (int64_t j = 0; j < c; ++j) out[j] = std::pow(out[j] * inv_peak, p);
-  }
   for (int64_t j = 0; j < whole; j += kLanes) {
-    for (int64_t u = 0; u < kLanes; ++u) pnorm2[u] += out[j + u] * out[j + u];
+    for (int64_t u = 0; u < kLanes; ++u) {
+      const float r = Power(out[j + u] * inv_peak, p);
+      out[j + u] = r;
+      pnorm2[u] += r * r;
+    }
   }
-  for (int64_t j = whole; j < c; ++j) pnorm2[0] += out[j] * out[j];
+  for (int64_t j = whole; j < c; ++j) {
+    const float r = Power(out[j] * inv_peak, p);
+    out[j] = r;
+    pnorm2[0] += r * r;
+  }
   float sum_p2 = 0.0f;
   for (int64_t u = 0; u < kLanes; ++u) sum_p2 += pnorm2[u];
   const float f = std::sqrt(sum_y2) / std::sqrt(sum_p2);

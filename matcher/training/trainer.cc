@@ -271,12 +271,24 @@ std::string FormatDuration(double seconds) {
 
 // One optimisation step at `step` of the schedule: its batch, learning rate and seed depend on
 // the step alone, which is what makes resumption exact.
+// Wall time of a step's phases, ms.
+struct StepTimes {
+  double data = 0, forward = 0, backward = 0, update = 0;
+  double total() const { return data + forward + backward + update; }
+  StepTimes& operator+=(const StepTimes& o) {
+    data += o.data;
+    forward += o.forward;
+    backward += o.backward;
+    update += o.update;
+    return *this;
+  }
+};
+
 struct StepResult {
   StepLosses losses;
   double lr = 0;
   double grad_norm = 0;
-  double data_ms = 0, forward_ms = 0, backward_ms = 0, update_ms = 0;
-  double total_ms() const { return data_ms + forward_ms + backward_ms + update_ms; }
+  StepTimes ms;
 };
 
 StepResult TrainStep(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
@@ -299,10 +311,7 @@ StepResult TrainStep(const TrainerOptions& o, LoflatModel& model, torch::optim::
   r.grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), o.clip_norm);
   optimizer.step();
   const auto t4 = Clock::now();
-  r.data_ms = Ms(t1 - t0).count();
-  r.forward_ms = Ms(t2 - t1).count();
-  r.backward_ms = Ms(t3 - t2).count();
-  r.update_ms = Ms(t4 - t3).count();
+  r.ms = {Ms(t1 - t0).count(), Ms(t2 - t1).count(), Ms(t3 - t2).count(), Ms(t4 - t3).count()};
   return r;
 }
 
@@ -311,9 +320,7 @@ StepResult TrainStep(const TrainerOptions& o, LoflatModel& model, torch::optim::
 void ProfileSteps(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW& optimizer,
                   const DataSources& data, int64_t first_step) {
   using Ms = std::chrono::duration<double, std::milli>;
-  struct Phases {
-    double data = 0, forward = 0, backward = 0, update = 0;
-  } sum;
+  StepTimes sum;
   std::unique_ptr<OpProfile> profile;
   const auto profiled_start = Clock::now();
   auto profiled_from = profiled_start;
@@ -324,16 +331,13 @@ void ProfileSteps(const TrainerOptions& o, LoflatModel& model, torch::optim::Ada
     }
     const StepResult p = TrainStep(o, model, optimizer, data, first_step + i);
     std::cerr << std::fixed << std::setprecision(0) << "profile step " << i + 1 << '/'
-              << o.profile_steps << ": data " << p.data_ms << " ms, forward " << p.forward_ms
-              << " ms, backward " << p.backward_ms << " ms, clip+AdamW " << p.update_ms << " ms\n";
+              << o.profile_steps << ": data " << p.ms.data << " ms, forward " << p.ms.forward
+              << " ms, backward " << p.ms.backward << " ms, clip+AdamW " << p.ms.update << " ms\n";
     if (i == 0 && o.profile_steps > 1) continue;
-    sum.data += p.data_ms;
-    sum.forward += p.forward_ms;
-    sum.backward += p.backward_ms;
-    sum.update += p.update_ms;
+    sum += p.ms;
   }
   const int counted = std::max(1, o.profile_steps - 1);
-  const double step_ms = (sum.data + sum.forward + sum.backward + sum.update) / counted;
+  const double step_ms = sum.total() / counted;
   std::cout << std::fixed << std::setprecision(1) << "training step, " << o.config << ", batch "
             << o.batch << ", " << o.size.width << 'x' << o.size.height
             << (o.bf16 ? ", bf16 autocast" : ", fp32") << ", " << torch::get_num_threads()
@@ -426,7 +430,7 @@ void Train(const TrainerOptions& o) {
     const StepLosses& losses = r.losses;
     ++state.step;
 
-    const double step_seconds = r.total_ms() / 1000.0;
+    const double step_seconds = r.ms.total() / 1000.0;
     state.elapsed_seconds += step_seconds;
     window_seconds += step_seconds;
     ++window_steps;

@@ -16,6 +16,7 @@ add_library(loflat_matcher
   linear_attention_kernel.cc
   loflat_model.cc
   match_visualization.cc
+  matrix_product.cc
   model_config.cc
   model_loading.cc
   op_profile.cc
@@ -69,6 +70,7 @@ if(LOFLAT_BUILD_TESTS)
     inference_optimization_test.cc
     linear_attention_kernel_test.cc
     loflat_model_test.cc
+    matrix_product_test.cc
     model_config_test.cc
     op_profile_test.cc
     position_encoding_test.cc

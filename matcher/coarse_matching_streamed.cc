@@ -9,7 +9,9 @@
 #include <stdexcept>
 #include <vector>
 
+#include "matcher/bf16_conversion.h"
 #include "matcher/dual_softmax_kernel.h"
+#include "matcher/matrix_product.h"
 
 namespace loflat {
 namespace {
@@ -25,16 +27,14 @@ struct Block {
 };
 
 // The similarity of f0 [L, C] and f1 [S, C] in row blocks, kept between the passes when it fits.
-// Each block is a 1x1 convolution of f1 as a [1, C, S, 1] image with the block's rows of f0 as
-// filters: oneDNN's convolution ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for
-// 4800 x 4800 x 256), and on LibTorch's own OpenMP threads (OpenBLAS's spin after a call and
-// slowed the stages that followed).
+// Each block is a Product (matrix_product.h) with f1 as the filters: oneDNN's 1x1 convolution
+// ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for 4800 x 4800 x 256).
 class SimilarityBlocks {
  public:
   SimilarityBlocks(torch::Tensor f0, const torch::Tensor& f1,
                    const StreamedMatchingOptions& options)
-      : f0_(std::move(f0)), f1_image_(f1.t().contiguous().view({1, f1.size(1), f1.size(0), 1})) {
-    const int64_t rows = f0_.size(0), cols = f1_image_.size(2);
+      : f0_(std::move(f0)), f1_filters_(ProductWeight(f1, torch::kFloat32)) {
+    const int64_t rows = f0_.size(0), cols = f1_filters_.size(0);
     const int64_t step = std::max<int64_t>(1, options.block_elements / std::max<int64_t>(cols, 1));
     for (int64_t r = 0; r < rows; r += step) blocks_.push_back({r, std::min(rows, r + step)});
     cache_ = rows * cols * 4 <= options.cache_bytes;
@@ -47,14 +47,13 @@ class SimilarityBlocks {
   torch::Tensor Get(size_t index) {
     if (cache_ && cached_[index].defined()) return cached_[index];
     const Block& b = blocks_[index];
-    const torch::Tensor filters = f0_.slice(0, b.begin, b.end).unsqueeze(-1).unsqueeze(-1);
-    torch::Tensor sim = torch::conv2d(f1_image_, filters).view({b.end - b.begin, -1});
+    torch::Tensor sim = Product(f0_.slice(0, b.begin, b.end), f1_filters_).contiguous();
     if (cache_) cached_[index] = sim;
     return sim;
   }
 
  private:
-  torch::Tensor f0_, f1_image_;
+  torch::Tensor f0_, f1_filters_;
   std::vector<Block> blocks_;
   bool cache_ = false;
   std::vector<torch::Tensor> cached_;
@@ -190,8 +189,8 @@ CoarseMatches StreamedCoarseMatches(const torch::Tensor& f0_in, const torch::Ten
   const bool masked = mask0.defined() && mask1.defined();
   const int64_t batch = f0_in.size(0);
   const double scale = 1.0 / (static_cast<double>(f0_in.size(2)) * config.temperature);
-  const torch::Tensor f0 = (f0_in.to(torch::kFloat32) * scale).contiguous();
-  const torch::Tensor f1 = f1_in.to(torch::kFloat32).contiguous();
+  const torch::Tensor f0 = (ToFloat32(f0_in) * scale).contiguous();
+  const torch::Tensor f1 = ToFloat32(f1_in).contiguous();
   torch::Tensor allowed0 =
       masked ? mask0.to(torch::kBool) : torch::ones({batch, f0.size(1)}, torch::kBool);
   torch::Tensor allowed1 =

@@ -16,7 +16,7 @@ struct StreamedMatchingOptions {
   // Similarity entries per block (rows * S); bounds the working memory at a few times this.
   int64_t block_elements = int64_t{16} << 20;
   // Similarity blocks are kept between the passes while L * S * 4 bytes stays below this; larger
-  // problems recompute them (three products instead of one).
+  // problems recompute them (two products instead of one).
   int64_t cache_bytes = int64_t{512} << 20;
 };
 

@@ -10,6 +10,7 @@
 #include "matcher/bf16_conversion.h"
 #include "matcher/fine_matching.h"
 #include "matcher/linear_attention_kernel.h"
+#include "matcher/matrix_product.h"
 #include "matcher/position_encoding.h"
 #include "matcher/resnet_fpn.h"
 
@@ -42,31 +43,6 @@ torch::Tensor Param(nn::Module& module, const std::string& name) {
   if (found == nullptr)
     throw std::invalid_argument("fast path: the model has no parameter " + name);
   return found->detach();
-}
-
-// x [..., in] times w^T for a weight w [out, in] held as a 1x1 convolution filter [out, in, 1, 1]
-// in the compute dtype (ProductWeight); float32 result. In float32 the rows of x are a
-// channels-last [1, in, N, 1] image and the product runs as oneDNN's 1x1 convolution with no
-// copy: measured here 2.1-3.4x faster than torch::mm, whose OpenBLAS sgemm reaches ~180 GFLOP/s.
-// bf16 products stay with torch::mm (oneDNN's matmul), which ran the fast path's stages faster.
-torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w) {
-  const int64_t in = x.size(-1), out = w.size(0);
-  std::vector<int64_t> sizes = x.sizes().vec();
-  sizes.back() = out;
-  const torch::Tensor rows = ConvertTo(x.reshape({-1, in}), w.scalar_type());
-  const int64_t n = rows.size(0);
-  if (n == 0) return torch::empty(sizes);
-  if (w.scalar_type() != torch::kFloat32) {
-    return ToFloat32(torch::mm(rows, w.view({out, in}).t())).view(sizes);
-  }
-  const torch::Tensor image = rows.view({1, n, 1, in}).permute({0, 3, 1, 2});
-  const torch::Tensor y = torch::conv2d(image, w).permute({0, 2, 3, 1});  // [1, N, 1, out]
-  return y.reshape({n, out}).view(sizes);
-}
-
-// w [out, in] as Product's filter.
-torch::Tensor ProductWeight(const torch::Tensor& w, torch::ScalarType dtype) {
-  return w.contiguous().view({w.size(0), w.size(1), 1, 1}).to(dtype);
 }
 
 torch::Tensor ApplyMask(const torch::Tensor& x, const torch::Tensor& mask) {

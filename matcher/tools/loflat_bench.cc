@@ -141,8 +141,8 @@ Peaks MeasurePeaks(bool bf16) {
     peaks.conv[type] = BestGflops([&] { torch::conv2d(x, w, {}, 1, 1); }, conv_flops, 3);
     // The matrix peak is the faster of the two ways the fast path multiplies matrices: torch::mm
     // (OpenBLAS in float32, oneDNN in bf16) and the same product as a 1x1 oneDNN convolution
-    // over a channels-last image of the rows (float32 products run that way, see Product in
-    // inference_optimization.cc).
+    // over a channels-last image of the rows (float32 products run that way: matrix_product.h),
+    // measured for both dtypes so that the bf16 peak is the stricter of the two as well.
     const int64_t n = 2048;
     const torch::Tensor a = torch::randn({n, n}).to(type), b = torch::randn({n, n}).to(type);
     const double mm = BestGflops([&] { torch::mm(a, b); }, 2.0 * n * n * n, 3);

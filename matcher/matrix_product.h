@@ -1,0 +1,19 @@
+// x w^T for the fast path: weights held as 1x1 convolution filters, float32 products run as
+// oneDNN's 1x1 convolution over channels-last rows. Measured here 2.1-3.4x faster than
+// torch::mm in float32 (whose OpenBLAS sgemm reaches ~180 GFLOP/s, and whose threads spin after
+// a call and slow the next stage); bf16 products stay with torch::mm (oneDNN's matmul), which
+// ran the fast path's stages faster.
+#pragma once
+
+#include <torch/torch.h>
+
+namespace loflat {
+
+// w [out, in] as a Product filter [out, in, 1, 1] in `dtype`.
+torch::Tensor ProductWeight(const torch::Tensor& w, torch::ScalarType dtype);
+
+// x [..., in] times w^T for a filter w from ProductWeight; x is converted to w's dtype; float32
+// result [..., out].
+torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w);
+
+}  // namespace loflat

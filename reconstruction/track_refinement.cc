@@ -16,6 +16,7 @@
 #include <stdexcept>
 #include <tuple>
 
+#include "common/patch_ncc.h"
 #include "common/progress.h"
 #include "plugin/camera_models.h"
 #include "plugin/colmap_database.h"
@@ -83,150 +84,36 @@ struct View {
   }
 };
 
-// Keys' cubic convolution weights (a = -0.5) of the four taps around fraction t in [0, 1).
-inline void CubicWeights(float t, float w[4]) {
-  const float t2 = t * t, t3 = t2 * t;
-  w[0] = -0.5f * t3 + t2 - 0.5f * t;
-  w[1] = 1.5f * t3 - 2.5f * t2 + 1.0f;
-  w[2] = -1.5f * t3 + 2.0f * t2 + 0.5f * t;
-  w[3] = 0.5f * t3 - 0.5f * t2;
-}
-
 // Bicubic sample at COLMAP pixel coordinates (pixel centres at +0.5); false outside the image.
-// Bilinear interpolation blurs by an amount that depends on the sub-pixel phase; cubic
-// convolution is closer to the band-limited image.
 inline bool Sample(const cv::Mat& grey, double x, double y, float* value) {
-  const double ax = x - 0.5, ay = y - 0.5;
-  const double fx0 = std::floor(ax), fy0 = std::floor(ay);
-  const int x0 = static_cast<int>(fx0), y0 = static_cast<int>(fy0);
-  if (x0 < 1 || y0 < 1 || x0 + 2 >= grey.cols || y0 + 2 >= grey.rows) return false;
-  float wx[4], wy[4];
-  CubicWeights(static_cast<float>(ax - fx0), wx);
-  CubicWeights(static_cast<float>(ay - fy0), wy);
-  float sum = 0.0f;
-  for (int j = 0; j < 4; ++j) {
-    const uint8_t* row = grey.ptr<uint8_t>(y0 - 1 + j) + (x0 - 1);
-    sum += wy[j] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
-  }
-  *value = sum;
-  return true;
+  return SampleCubic(grey, x - 0.5, y - 0.5, value);
 }
 
-// The warp of one reference patch into one target: offsets of each patch sample from the
-// projection of the patch centre, and the zero-mean, unit-norm reference samples.
-struct Template {
-  std::vector<Eigen::Vector2d> offsets;
-  const std::vector<float>* reference = nullptr;  // zero mean, unit norm
-};
-
-// NCC of the template placed with its centre at `centre` in `grey`; false if a sample is outside.
-bool Ncc(const cv::Mat& grey, const Template& tpl, const Eigen::Vector2d& centre,
-         std::vector<float>& scratch, double* ncc) {
-  const size_t n = tpl.offsets.size();
-  scratch.resize(n);
-  double sum = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    if (!Sample(grey, centre.x() + tpl.offsets[i].x(), centre.y() + tpl.offsets[i].y(),
-                &scratch[i])) {
-      return false;
-    }
-    sum += scratch[i];
-  }
-  const double mean = sum / static_cast<double>(n);
-  double dot = 0.0, norm2 = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    const double b = scratch[i] - mean;
-    dot += (*tpl.reference)[i] * b;
-    norm2 += b * b;
-  }
-  *ncc = norm2 > 1e-9 ? dot / std::sqrt(norm2) : 0.0;
-  return true;
-}
-
-// Maximum of the least-squares quadratic through a 3x3 grid f[dy + 1][dx + 1]; false if the
-// quadratic has no maximum or it lies more than one step from the centre.
-bool QuadraticPeak(const double f[3][3], Eigen::Vector2d* peak) {
-  double gx = 0, gy = 0, hxx = 0, hyy = 0;
-  for (int k = 0; k < 3; ++k) {
-    gx += f[k][2] - f[k][0];
-    gy += f[2][k] - f[0][k];
-    hxx += f[k][2] + f[k][0] - 2.0 * f[k][1];
-    hyy += f[2][k] + f[0][k] - 2.0 * f[1][k];
-  }
-  gx /= 6.0, gy /= 6.0, hxx /= 3.0, hyy /= 3.0;
-  const double hxy = (f[2][2] - f[0][2] - f[2][0] + f[0][0]) / 4.0;
-  const double det = hxx * hyy - hxy * hxy;
-  if (!(hxx < 0.0 && det > 0.0)) return false;
-  *peak = Eigen::Vector2d(-(hyy * gx - hxy * gy) / det, -(hxx * gy - hxy * gx) / det);
-  return peak->allFinite() && peak->cwiseAbs().maxCoeff() <= 1.0;
-}
-
-// Searches `target` for the template around `start`; see the header for the rules.
-ObservationOutcome SearchTarget(const cv::Mat& target, const Template& tpl,
+// Searches `target` for the template around `start` (COLMAP coordinates); see the header for
+// the rules.
+ObservationOutcome SearchTarget(const cv::Mat& target, const NccTemplate& tpl,
                                 const Eigen::Vector2d& start, const TrackRefinementOptions& o,
                                 std::vector<float>& scratch) {
+  const Eigen::Vector2d half(0.5, 0.5);
+  const NccSearchResult found =
+      SearchNccPeak(target, tpl, start - half, {o.search_radius, o.subpixel_iterations}, scratch);
   ObservationOutcome out;
-  const int R = o.search_radius;
-  const int side = 2 * R + 1;
-  std::vector<double> scores(static_cast<size_t>(side * side));
-  int best = -1;
-  for (int dy = -R; dy <= R; ++dy) {
-    for (int dx = -R; dx <= R; ++dx) {
-      double ncc = 0.0;
-      if (!Ncc(target, tpl, start + Eigen::Vector2d(dx, dy), scratch, &ncc)) {
-        out.outcome = Outcome::kOutside;
-        return out;
-      }
-      const int index = (dy + R) * side + (dx + R);
-      scores[index] = ncc;
-      if (best < 0 || ncc > scores[best]) best = index;
-    }
+  switch (found.status) {
+    case NccSearchStatus::kOutside:
+      out.outcome = Outcome::kOutside;
+      return out;
+    case NccSearchStatus::kSearchEdge:
+      out.outcome = Outcome::kSearchEdge;
+      return out;
+    case NccSearchStatus::kNoPeak:
+      out.outcome = Outcome::kGeometry;
+      return out;
+    case NccSearchStatus::kFound:
+      break;
   }
-  const int bx = best % side - R, by = best / side - R;
-  if (std::abs(bx) == R || std::abs(by) == R) {
-    out.outcome = Outcome::kSearchEdge;
-    return out;
-  }
-  double f[3][3];
-  for (int j = -1; j <= 1; ++j) {
-    for (int i = -1; i <= 1; ++i) f[j + 1][i + 1] = scores[(by + j + R) * side + (bx + i + R)];
-  }
-  Eigen::Vector2d delta;
-  if (!QuadraticPeak(f, &delta)) {
-    out.outcome = Outcome::kGeometry;
-    return out;
-  }
-  Eigen::Vector2d position = start + Eigen::Vector2d(bx, by) + delta;
-  // Re-centred fits on stencils of 1/2, 1/4, ... px. The NCC peak of a finite patch is not
-  // symmetric, so a quadratic through +-1 px misplaces it by ~0.1 px even when centred on it;
-  // the error of the local quadratic model shrinks with the square of the stencil.
-  double step = 1.0;
-  for (int iteration = 0; iteration < o.subpixel_iterations; ++iteration) {
-    step *= 0.5;
-    bool inside = true;
-    for (int j = -1; j <= 1 && inside; ++j) {
-      for (int i = -1; i <= 1 && inside; ++i) {
-        inside =
-            Ncc(target, tpl, position + step * Eigen::Vector2d(i, j), scratch, &f[j + 1][i + 1]);
-      }
-    }
-    if (!inside || !QuadraticPeak(f, &delta)) break;
-    position += step * delta;
-  }
-  double ncc = 0.0;
-  if (!Ncc(target, tpl, position, scratch, &ncc)) {
-    out.outcome = Outcome::kOutside;
-    return out;
-  }
-  out.ncc = ncc;
-  out.after = position;
-  if ((position - start).cwiseAbs().maxCoeff() >= R) {
-    out.outcome = Outcome::kSearchEdge;
-  } else if (ncc < o.min_ncc) {
-    out.outcome = Outcome::kLowNcc;
-  } else {
-    out.outcome = Outcome::kMoved;
-  }
+  out.ncc = found.ncc;
+  out.after = found.position + half;
+  out.outcome = found.ncc < o.min_ncc ? Outcome::kLowNcc : Outcome::kMoved;
   return out;
 }
 
@@ -364,21 +251,11 @@ PointOutcome RefinePoint(const ModelPoint3D& point, const Eigen::Vector3d& pca_n
     }
   }
   centre_point = plane_points[n / 2];
-  double mean = 0.0;
-  for (const float v : reference_samples) mean += v;
-  mean /= static_cast<double>(n);
-  double norm2 = 0.0;
-  for (float& v : reference_samples) {
-    v = static_cast<float>(v - mean);
-    norm2 += static_cast<double>(v) * v;
-  }
-  if (std::sqrt(norm2 / static_cast<double>(n)) < std::max(o.min_patch_std, 1e-6)) {
+  if (!NormalizeReference(reference_samples, o.min_patch_std)) {
     return reject_all(Outcome::kLowTexture, reference);
   }
-  const float scale = static_cast<float>(1.0 / std::sqrt(norm2));
-  for (float& v : reference_samples) v *= scale;
 
-  Template tpl;
+  NccTemplate tpl;
   tpl.reference = &reference_samples;
   tpl.offsets.resize(n);
   for (size_t i = 0; i < n_obs; ++i) {

@@ -15,6 +15,7 @@ add_library(loflat_matcher
   inference_optimization.cc
   linear_attention_kernel.cc
   loflat_model.cc
+  match_refinement.cc
   match_visualization.cc
   matrix_product.cc
   model_config.cc
@@ -28,7 +29,7 @@ add_library(loflat_matcher
   weights_io.cc
 )
 target_include_directories(loflat_matcher PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(loflat_matcher PUBLIC ${TORCH_LIBRARIES} ${OpenCV_LIBS}
+target_link_libraries(loflat_matcher PUBLIC loflat_common ${TORCH_LIBRARIES} ${OpenCV_LIBS}
                       nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX
                       ${CMAKE_DL_LIBS})
 # Only model_loading.cc needs it; a target-wide definition would invalidate the shared PCH.
@@ -70,6 +71,7 @@ if(LOFLAT_BUILD_TESTS)
     inference_optimization_test.cc
     linear_attention_kernel_test.cc
     loflat_model_test.cc
+    match_refinement_test.cc
     matrix_product_test.cc
     model_config_test.cc
     op_profile_test.cc

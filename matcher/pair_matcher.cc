@@ -22,6 +22,26 @@ std::pair<BackboneFeatures, torch::Tensor> PadFeatures(const BackboneFeatures& f
   return {padded, mask};
 }
 
+torch::Tensor PairMatcher::RefineImageOneEnds(const cv::Mat& image0, const cv::Mat& image1,
+                                              const torch::Tensor& ends0,
+                                              const torch::Tensor& ends1) {
+  const torch::Tensor e0 = ends0.to(torch::kFloat64).contiguous();
+  const auto a0 = e0.accessor<double, 2>();
+  const auto a1 = ends1.accessor<double, 2>();
+  std::vector<Eigen::Vector2d> points0, points1;
+  points0.reserve(static_cast<size_t>(e0.size(0)));
+  points1.reserve(static_cast<size_t>(e0.size(0)));
+  for (int64_t m = 0; m < e0.size(0); ++m) {
+    points0.emplace_back(a0[m][0], a0[m][1]);
+    points1.emplace_back(a1[m][0], a1[m][1]);
+  }
+  last_refinement_ = RefineMatches(image0, image1, points0, points1, options_.refinement);
+  torch::Tensor refined = torch::empty_like(ends1);
+  auto r = refined.accessor<double, 2>();
+  for (int64_t m = 0; m < e0.size(0); ++m) r[m][0] = points1[m].x(), r[m][1] = points1[m].y();
+  return refined;
+}
+
 PairMatcher::PairMatcher(LoflatModel model, PairMatcherOptions options)
     : model_(std::move(model)), options_(options) {
   if (options_.threshold >= 0.0) {
@@ -29,6 +49,7 @@ PairMatcher::PairMatcher(LoflatModel model, PairMatcherOptions options)
     model_->mutable_config().matching.threshold = options_.threshold;
   }
   model_->eval();
+  if (options_.refine_matches) CheckMatchRefinementOptions(options_.refinement);
   if (options_.caching_allocator) InstallCachingCpuAllocator();
   RefreshFastPath();
 }
@@ -47,8 +68,16 @@ void PairMatcher::RefreshFastPath() {
 ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name) {
   torch::NoGradGuard no_grad;
   const PreparedImage prepared = PrepareImage(image, options_.resize_longer_side, name);
-  return {fast_ ? fast_->ExtractFeatures(prepared.image) : model_->ExtractFeatures(prepared.image),
-          prepared.transform};
+  ImageFeatures features{
+      fast_ ? fast_->ExtractFeatures(prepared.image) : model_->ExtractFeatures(prepared.image),
+      prepared.transform, cv::Mat()};
+  if (options_.refine_matches) {
+    features.image =
+        cv::Mat(static_cast<int>(prepared.image.size(2)), static_cast<int>(prepared.image.size(3)),
+                CV_32F, prepared.image.data_ptr<float>())
+            .clone();
+  }
+  return features;
 }
 
 std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFeatures& b) {
@@ -61,8 +90,16 @@ std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFe
   const MatchOutput out = fast_ ? fast_->MatchFeatures(feats0, feats1, mask0, mask1)
                                 : model_->MatchFeatures(feats0, feats1, mask0, mask1);
 
+  torch::Tensor model1 = out.mkpts1_f.to(torch::kFloat64).contiguous();
+  last_refinement_ = {};
+  if (options_.refine_matches) {
+    if (a.image.empty() || b.image.empty()) {
+      throw std::invalid_argument("PairMatcher::Match: features without their image (refinement)");
+    }
+    model1 = RefineImageOneEnds(a.image, b.image, out.mkpts0_f, model1);
+  }
   const torch::Tensor p0 = a.transform.ToOriginal(out.mkpts0_f.to(torch::kFloat64)).contiguous();
-  const torch::Tensor p1 = b.transform.ToOriginal(out.mkpts1_f.to(torch::kFloat64)).contiguous();
+  const torch::Tensor p1 = b.transform.ToOriginal(model1).contiguous();
   const torch::Tensor conf = out.coarse.mconf.to(torch::kFloat64).contiguous();
   const auto pa = p0.accessor<double, 2>();
   const auto pb = p1.accessor<double, 2>();

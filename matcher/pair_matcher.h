@@ -8,6 +8,7 @@
 #include "matcher/image_preprocess.h"
 #include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
+#include "matcher/match_refinement.h"
 
 namespace loflat {
 
@@ -21,6 +22,7 @@ struct PointMatch {
 struct ImageFeatures {
   BackboneFeatures maps;  // batch of 1
   ImageTransform transform;
+  cv::Mat image;  // the model input, CV_32F in [0, 1]: what the match refinement correlates
 };
 
 struct PairMatcherOptions {
@@ -34,6 +36,9 @@ struct PairMatcherOptions {
   Precision precision = Precision::kAuto;
   // Installs the caching CPU allocator (cpu_allocator.h) for the whole process.
   bool caching_allocator = true;
+  // Photometric sub-pixel refinement of the image-1 ends (match_refinement.h).
+  bool refine_matches = true;
+  MatchRefinementOptions refinement;
 };
 
 // Zero-pads features to `grid` (coarse cells; the fine map to 4x that) and returns the mask of
@@ -47,6 +52,8 @@ class PairMatcher {
 
   ImageFeatures Extract(const cv::Mat& image, const std::string& name = "image");
   std::vector<PointMatch> Match(const ImageFeatures& a, const ImageFeatures& b);
+  // What the refinement did in the last Match (all zero when it is off).
+  const MatchRefinementStats& last_refinement() const { return last_refinement_; }
   std::vector<PointMatch> Match(const cv::Mat& a, const cv::Mat& b);
 
   LoflatModel& model() { return model_; }
@@ -57,9 +64,14 @@ class PairMatcher {
   void RefreshFastPath();
 
  private:
+  // Image-1 ends [M, 2] float64 (model pixels) after RefineMatches; sets last_refinement_.
+  torch::Tensor RefineImageOneEnds(const cv::Mat& image0, const cv::Mat& image1,
+                                   const torch::Tensor& ends0, const torch::Tensor& ends1);
+
   LoflatModel model_;
   PairMatcherOptions options_;
   std::unique_ptr<InferenceModel> fast_;
+  MatchRefinementStats last_refinement_;
 };
 
 }  // namespace loflat

@@ -44,12 +44,15 @@ LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
   PairMatcherOptions matcher_options;
   matcher_options.resize_longer_side = options_.resize_longer_side;
   matcher_options.threshold = options_.threshold;
+  matcher_options.refine_matches = options_.refine_matches;
   const std::string preset = loaded.model->config().name;
   matcher_ = std::make_unique<PairMatcher>(loaded.model, matcher_options);
   std::ostringstream fp;
   fp << "loflat config=" << preset << " weights=" << weights_description_
      << " resize=" << options_.resize_longer_side << " threshold=" << options_.threshold
      << " bidirectional=" << options_.bidirectional;
+  // Unrefined ends were the only kind before the option existed: no suffix keeps their resume.
+  if (options_.refine_matches) fp << " refine=ncc" << matcher_options.refinement.patch_size;
   fingerprint_ = fp.str();
 }
 
@@ -76,7 +79,8 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
   image_seconds_ += SecondsSince(start);
   ++features_computed_;
   pixel_scale_[index] = std::max(features.transform.scale_x(), features.transform.scale_y());
-  const int64_t bytes = TensorBytes(features.maps.coarse) + TensorBytes(features.maps.fine);
+  const int64_t bytes = TensorBytes(features.maps.coarse) + TensorBytes(features.maps.fine) +
+                        static_cast<int64_t>(features.image.total() * features.image.elemSize());
   // Keep at least the two images of the current pair, whatever the budget.
   while (!lru_.empty() && cache_.size() >= 2 && cached_bytes_ + bytes > options_.cache_bytes) {
     const int victim = lru_.back();
@@ -95,8 +99,10 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
 
 int LoflatMatchSource::CacheCapacityImages() {
   if (image_paths_.empty()) return 2;
-  const int64_t bytes = std::max<int64_t>(1, Features(0).maps.coarse.numel() * 4 +
-                                                  Features(0).maps.fine.numel() * 4);
+  const ImageFeatures& first = Features(0);
+  const int64_t bytes =
+      std::max<int64_t>(1, first.maps.coarse.numel() * 4 + first.maps.fine.numel() * 4 +
+                               static_cast<int64_t>(first.image.total() * first.image.elemSize()));
   return static_cast<int>(std::clamp<int64_t>(options_.cache_bytes / bytes, 2, 1 << 30));
 }
 

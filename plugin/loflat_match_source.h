@@ -20,6 +20,7 @@ struct LoflatSourceOptions {
   int resize_longer_side = 840;            // matching resolution
   double threshold = -1.0;                 // coarse threshold; < 0 keeps the model's
   bool bidirectional = false;              // match (a, b) and (b, a) and take the union
+  bool refine_matches = true;              // photometric sub-pixel refinement (match_refinement.h)
   int64_t cache_bytes = int64_t{3} << 30;  // backbone features kept in memory
 };
 

@@ -4,8 +4,8 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
-#include <sstream>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "common/command_line.h"
 #include "matcher/match_visualization.h"
@@ -37,6 +37,7 @@ int Run(const CommandLine& cl) {
   PairMatcherOptions options;
   options.resize_longer_side = cl.GetInt("resize", 640, 0, 8192);
   options.threshold = cl.GetDouble("threshold", -1.0, 0.0, 1.0);
+  options.refine_matches = !cl.Has("no_refine");
 
   // Read both images before loading the model, so that a bad path fails fast.
   const cv::Mat image_a = ReadGreyImage(path_a), image_b = ReadGreyImage(path_b);
@@ -75,6 +76,10 @@ int Run(const CommandLine& cl) {
   std::cerr << "loflat_match: " << matches.size() << " matches in " << std::fixed
             << std::setprecision(2) << seconds << " s (" << loaded.model->config().name << ", "
             << threads << " threads)\n";
+  if (options.refine_matches) {
+    std::cerr << "loflat_match: refinement: " << DescribeMatchRefinement(matcher.last_refinement())
+              << '\n';
+  }
   return 0;
 }
 
@@ -86,11 +91,13 @@ int main(int argc, char** argv) {
   loflat::CommandLine cl(
       "loflat_match", "IMG_A IMG_B [options]",
       {OptionSpec{"weights", "PATH", "weights file (default: the shipped models/DEFAULT)"},
-       OptionSpec{"config", "NAME", "model preset: loflat, loflat-s, loftr (default: from weights)"},
+       OptionSpec{"config", "NAME",
+                  "model preset: loflat, loflat-s, loftr (default: from weights)"},
        OptionSpec{"resize", "N", "resize so the longer side is N px, 0 keeps (default 640)"},
        OptionSpec{"threshold", "T", "coarse confidence threshold in [0, 1] (default: model's)"},
        OptionSpec{"out", "FILE", "write 'x_a y_a x_b y_b confidence' lines here (default stdout)"},
        OptionSpec{"viz", "FILE.png", "write a side-by-side picture of the matches"},
+       OptionSpec{"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
        OptionSpec{"threads", "N", "intra-op threads (default: all cores)"}});
   return loflat::RunTool("loflat_match", cl, [&] {
     cl.Parse(argc, argv);

@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
           {"single_camera_per_folder", "", "one camera per folder of new images"},
           {"cell", "PX", "keypoint merging cell in image pixels (default: 2 matching pixels)"},
           {"bidirectional", "", "match both orders of each pair and take the union"},
+          {"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
           {"verify", "MODE", "builtin (OpenCV MAGSAC++, default) or colmap (matches_importer)"},
           {"max_error", "PX", "verification inlier threshold in pixels (default 4, as COLMAP)"},
           {"min_num_inliers", "N", "fewest inliers for a verified pair (default 15)"},
@@ -119,6 +120,7 @@ int main(int argc, char** argv) {
     source_options.threshold =
         cl.Has("threshold") ? cl.GetDouble("threshold", 0.2, 0.0, 1.0) : -1.0;
     source_options.bidirectional = cl.Has("bidirectional");
+    source_options.refine_matches = !cl.Has("no_refine");
     source_options.cache_bytes = int64_t{cl.GetInt("cache_mb", 3072, 64, 1 << 20)} << 20;
     if (!source_options.weights.empty() && !std::filesystem::exists(source_options.weights)) {
       throw std::runtime_error("weights file '" + source_options.weights + "' does not exist");

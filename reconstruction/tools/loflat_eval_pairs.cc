@@ -74,7 +74,8 @@ class LoflatBench : public BenchMatcher {
   LoflatBench(const PairBenchmark& benchmark, LoadedModel loaded, PairMatcherOptions options,
               size_t cache_images)
       : description_("LoFLAT '" + loaded.model->config().name + "', " +
-                     (loaded.weights_path.empty() ? "random weights" : loaded.weights_path)),
+                     (loaded.weights_path.empty() ? "random weights" : loaded.weights_path) +
+                     (options.refine_matches ? ", NCC-refined ends" : ", fine-stage ends")),
         matcher_(loaded.model, options),
         cache_(cache_images, [&benchmark, this](int index) {
           const std::string& path = benchmark.image_paths[index];
@@ -454,6 +455,7 @@ int Run(const CommandLine& cl) {
     PairMatcherOptions options;
     options.resize_longer_side = resize;
     options.threshold = threshold;
+    options.refine_matches = !cl.Has("no_refine");
     matchers.push_back(std::make_unique<LoflatBench>(benchmark, std::move(loaded), options,
                                                      static_cast<size_t>(cache_images)));
   }
@@ -500,6 +502,8 @@ int main(int argc, char** argv) {
        OptionSpec{"config", "NAME", "LoFLAT preset: loflat, loflat-s, loftr (default: weights')"},
        OptionSpec{"resize", "N", "longer image side for both matchers, 0 keeps (default 840)"},
        OptionSpec{"threshold", "T", "LoFLAT coarse confidence threshold (default: model's)"},
+       OptionSpec{"no_refine", "",
+                  "LoFLAT: keep the fine stage's positions (no photometric refinement)"},
        OptionSpec{"max_pairs", "N", "evaluate only the first N pairs"},
        OptionSpec{"report", "FILE.json", "also write the figures and per-pair errors as JSON"},
        OptionSpec{"cache_images", "N",

@@ -194,6 +194,7 @@ std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
   if (!matcher.weights.empty()) argv.insert(argv.end(), {"--weights", matcher.weights});
   if (!matcher.config.empty()) argv.insert(argv.end(), {"--config", matcher.config});
   if (matcher.resize > 0) argv.insert(argv.end(), {"--resize", std::to_string(matcher.resize)});
+  if (!matcher.refine_matches) argv.push_back("--no_refine");
   // The matcher's own default (0) is all cores, COLMAP's is -1.
   if (settings.threads > 0) AddThreads(argv, "--threads", settings.threads);
   return argv;

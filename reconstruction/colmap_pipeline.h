@@ -75,7 +75,8 @@ struct LoflatMatchSettings {
   std::string pairs;    // empty: the tool's default
   std::string weights;  // empty: the shipped default (or random weights, with a warning)
   std::string config;
-  int resize = 0;  // 0: the tool's default
+  int resize = 0;              // 0: the tool's default
+  bool refine_matches = true;  // false: --no_refine (the fine stage's positions)
 };
 
 std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,

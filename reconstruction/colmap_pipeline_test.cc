@@ -198,6 +198,10 @@ TEST(ColmapCommands, LoflatMatcherGetsOnlyTheGivenOptions) {
   EXPECT_TRUE(Contains(argv, "--resize", "320"));
   EXPECT_TRUE(Contains(argv, "--threads", "2"));
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--single_camera"), 1);
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_refine"), 0);
+  matcher.refine_matches = false;
+  argv = LoflatMatchCommand(matcher, settings, "db", "img");
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_refine"), 1);
 }
 
 TEST(GroundTruthSpec, ParsesTheThreeKindsAndRejectsOthers) {

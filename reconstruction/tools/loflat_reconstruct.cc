@@ -100,6 +100,7 @@ Options ParseOptions(const CommandLine& cl) {
   loflat.weights = cl.Get("weights");
   loflat.config = cl.Get("config");
   loflat.resize = cl.GetInt("resize", 0, 32, 8192);
+  loflat.refine_matches = !cl.Has("no_match_refinement");
   o.pipeline.sift_pairs = loflat.pairs.empty() ? "auto" : loflat.pairs;
   o.refine = cl.Has("refine");
   o.refine_settings.clear_points = cl.Has("refine_clear_points");
@@ -301,6 +302,9 @@ int main(int argc, char** argv) {
           OptionSpec{"weights", "FILE", "LoFLAT weights (default: the shipped models/DEFAULT)"},
           OptionSpec{"config", "NAME", "LoFLAT model preset (default: the weights' own)"},
           OptionSpec{"resize", "N", "LoFLAT matching resolution, longer side (default 840)"},
+          OptionSpec{
+              "no_match_refinement", "",
+              "LoFLAT: keep the fine stage's match positions (loflat_colmap_match --no_refine)"},
           OptionSpec{"refine", "",
                      "after the loflat mapper: photometric track refinement of the largest "
                      "model, point_triangulator and bundle_adjuster (refined model in "

@@ -3,14 +3,16 @@
 // The fine stage places the image-1 end of a match by a heatmap expectation over a 5x5 window at
 // 1/2 resolution: ~1-2 px from the truth with the shipped weights (graf 1-3: median 1.9 px,
 // 24% under 1 px), which limits homography and pose accuracy at tight thresholds. Correlating
-// the image-0 patch of the match with image 1 places that end to ~0.1 px on textured surfaces:
+// the image-0 patch of the match with image 1 does better where the surface is textured (graf
+// 1-2: the moved ends' median error against the ground-truth homography 1.21 -> 0.33 px; 1-3:
+// 1.72 -> 0.61 px; a synthetic plane in the test: under 0.05 px):
 //
 //  - local warp: an affine map x1 = A (x0 - p0) + b fitted by least squares to the matches whose
 //    image-0 end lies within `neighbour_radius` of this one's (p0), refitted once without those
 //    more than `max_fit_residual` off; dense matches sample a smooth surface densely enough
 //    that this is its local plane-induced warp (to first order);
 //  - template: `patch_size`^2 samples around p0 in image 0, at offsets A u in image 1;
-//  - search: SearchNccPeak (common/patch_ncc.h) around b;
+//  - search: SearchNccPeak (common/patch_ncc.h) around b (or the end itself, `start_from_fit`);
 //  - the end moves if a peak is found inside the search window with NCC >= `min_ncc`; it stays
 //    where it was otherwise (flat patches, too few or collinear neighbours, a degenerate warp,
 //    occlusion);

@@ -86,6 +86,91 @@ Compacted Compact(const torch::Tensor& f, const torch::Tensor& mask) {
 }
 
 // The matches of one batch element, in original token indices, rows ascending.
+// Pass 1 over the blocks: the log-sum-exp of every row and, online, of every column.
+struct DualLse {
+  torch::Tensor rows, cols;  // [rows], [cols]
+};
+
+DualLse LogSumExps(SimilarityBlocks& sims, int64_t rows, int64_t cols, torch::Tensor& scratch) {
+  RECORD_FUNCTION("loflat::DualSoftmaxLse", std::vector<c10::IValue>());
+  const auto& blocks = sims.blocks();
+  const int64_t threads = scratch.size(0);
+  DualLse lse{torch::empty({rows}), torch::empty({cols})};
+  torch::Tensor col_max = PerThread(cols, kNegInf), col_sum = PerThread(cols, 0.0f);
+  const auto state = [&](int64_t t) {
+    return ColumnLseState{col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()};
+  };
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    const torch::Tensor sim = sims.Get(k);
+    ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
+      AccumulateDualLse(sim.data_ptr<float>() + begin * cols, end - begin, cols,
+                        lse.rows.data_ptr<float>() + blocks[k].begin + begin, state(t),
+                        scratch[t].data_ptr<float>());
+    });
+  }
+  for (int64_t t = 1; t < threads; ++t) MergeColumnLse(state(t), cols, state(0));
+  FinishColumnLse(state(0), cols, lse.cols.data_ptr<float>());
+  return lse;
+}
+
+// Pass 2: the row maxima of log P with their first columns, and the column maxima.
+struct LogConfidenceExtrema {
+  torch::Tensor row_max, row_arg, col_max;  // [rows], [rows] long, [cols]
+};
+
+LogConfidenceExtrema Extrema(SimilarityBlocks& sims, const DualLse& lse, int64_t rows, int64_t cols,
+                             torch::Tensor& scratch) {
+  RECORD_FUNCTION("loflat::DualSoftmaxMaxima", std::vector<c10::IValue>());
+  const auto& blocks = sims.blocks();
+  const int64_t threads = scratch.size(0);
+  LogConfidenceExtrema out{torch::empty({rows}), torch::empty({rows}, torch::kLong),
+                           torch::Tensor()};
+  torch::Tensor col_max = PerThread(cols, kNegInf);
+  for (size_t k = 0; k < blocks.size(); ++k) {
+    const torch::Tensor sim = sims.Get(k);
+    const int64_t first = blocks[k].begin;
+    ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
+      LogConfidenceMaxima(sim.data_ptr<float>() + begin * cols, end - begin, cols,
+                          lse.rows.data_ptr<float>() + first + begin, lse.cols.data_ptr<float>(),
+                          out.row_max.data_ptr<float>() + first + begin,
+                          out.row_arg.data_ptr<int64_t>() + first + begin,
+                          col_max[t].data_ptr<float>(), scratch[t].data_ptr<float>());
+    });
+  }
+  for (int64_t t = 1; t < threads; ++t) {
+    MergeColumnMax(col_max[t].data_ptr<float>(), cols, col_max[0].data_ptr<float>());
+  }
+  out.col_max = col_max[0];
+  return out;
+}
+
+// Mutual maxima above the threshold among allowed cells. A row whose maximum is tied keeps its
+// first column, as the full-matrix extraction does, unless only a later one of the tied columns
+// is a column maximum (float ties of both kinds at once: not seen in practice).
+void ExtractMutual(const LogConfidenceExtrema& e, const Compacted& c0, const Compacted& c1,
+                   const torch::Tensor& allowed0, const torch::Tensor& allowed1, double threshold,
+                   std::vector<int64_t>& i_out, std::vector<int64_t>& j_out,
+                   std::vector<float>& conf_out) {
+  const auto* rmax = e.row_max.data_ptr<float>();
+  const auto* rarg = e.row_arg.data_ptr<int64_t>();
+  const auto* cbest = e.col_max.data_ptr<float>();
+  const auto* ok0 = allowed0.data_ptr<bool>();
+  const auto* ok1 = allowed1.data_ptr<bool>();
+  const auto* index0 = c0.index.defined() ? c0.index.data_ptr<int64_t>() : nullptr;
+  const auto* index1 = c1.index.defined() ? c1.index.data_ptr<int64_t>() : nullptr;
+  for (int64_t r = 0; r < e.row_max.size(0); ++r) {
+    const int64_t j = rarg[r];
+    if (j < 0 || !(rmax[r] == cbest[j])) continue;
+    const int64_t i0 = index0 ? index0[r] : r, j0 = index1 ? index1[j] : j;
+    if (!ok0[i0] || !ok1[j0]) continue;
+    const float p = std::exp(rmax[r]);
+    if (!(p > threshold)) continue;
+    i_out.push_back(i0);
+    j_out.push_back(j0);
+    conf_out.push_back(p);
+  }
+}
+
 void MatchElement(const Compacted& c0, const Compacted& c1, const torch::Tensor& allowed0,
                   const torch::Tensor& allowed1, const CoarseMatchingConfig& config,
                   const StreamedMatchingOptions& options, std::vector<int64_t>& i_out,
@@ -93,80 +178,10 @@ void MatchElement(const Compacted& c0, const Compacted& c1, const torch::Tensor&
   const int64_t rows = c0.f.size(0), cols = c1.f.size(0);
   if (rows == 0 || cols == 0) return;
   SimilarityBlocks sims(c0.f, c1.f, options);
-  const auto& blocks = sims.blocks();
-  const int64_t threads = at::get_num_threads();
-  torch::Tensor scratch = torch::empty({threads, 2 * cols});
-
-  // Pass 1: log-sum-exp of every row and, online, of every column.
-  torch::Tensor row_lse = torch::empty({rows});
-  torch::Tensor col_max = PerThread(cols, kNegInf), col_sum = PerThread(cols, 0.0f);
-  {
-    RECORD_FUNCTION("loflat::DualSoftmaxLse", std::vector<c10::IValue>());
-    for (size_t k = 0; k < blocks.size(); ++k) {
-      const torch::Tensor sim = sims.Get(k);
-      ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
-        AccumulateDualLse(sim.data_ptr<float>() + begin * cols, end - begin, cols,
-                          row_lse.data_ptr<float>() + blocks[k].begin + begin,
-                          {col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()},
-                          scratch[t].data_ptr<float>());
-      });
-    }
-    for (int64_t t = 1; t < threads; ++t) {
-      MergeColumnLse({col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()}, cols,
-                     {col_max[0].data_ptr<float>(), col_sum[0].data_ptr<float>()});
-    }
-  }
-  torch::Tensor col_lse = torch::empty({cols});
-  {
-    const float *m = col_max[0].data_ptr<float>(), *sum = col_sum[0].data_ptr<float>();
-    float* out = col_lse.data_ptr<float>();
-    for (int64_t j = 0; j < cols; ++j) out[j] = m[j] + std::log(sum[j]);
-  }
-
-  // Pass 2: row maxima of log P with their first columns, and column maxima.
-  torch::Tensor row_max = torch::empty({rows});
-  torch::Tensor row_arg = torch::empty({rows}, torch::kLong);
-  torch::Tensor logp_col_max = PerThread(cols, kNegInf);
-  {
-    RECORD_FUNCTION("loflat::DualSoftmaxMaxima", std::vector<c10::IValue>());
-    for (size_t k = 0; k < blocks.size(); ++k) {
-      const torch::Tensor sim = sims.Get(k);
-      const int64_t first = blocks[k].begin;
-      ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
-        LogConfidenceMaxima(sim.data_ptr<float>() + begin * cols, end - begin, cols,
-                            row_lse.data_ptr<float>() + first + begin, col_lse.data_ptr<float>(),
-                            row_max.data_ptr<float>() + first + begin,
-                            row_arg.data_ptr<int64_t>() + first + begin,
-                            logp_col_max[t].data_ptr<float>(), scratch[t].data_ptr<float>());
-      });
-    }
-  }
-  float* cbest = logp_col_max[0].data_ptr<float>();
-  for (int64_t t = 1; t < threads; ++t) {
-    const float* other = logp_col_max[t].data_ptr<float>();
-    for (int64_t j = 0; j < cols; ++j) cbest[j] = std::max(cbest[j], other[j]);
-  }
-
-  // Mutual maxima above the threshold among allowed cells. A row whose maximum is tied keeps
-  // its first column, as the full-matrix extraction does, unless only a later one of the tied
-  // columns is a column maximum (float ties of both kinds at once: not seen in practice).
-  const auto* rmax = row_max.data_ptr<float>();
-  const auto* rarg = row_arg.data_ptr<int64_t>();
-  const auto* ok0 = allowed0.data_ptr<bool>();
-  const auto* ok1 = allowed1.data_ptr<bool>();
-  const auto* index0 = c0.index.defined() ? c0.index.data_ptr<int64_t>() : nullptr;
-  const auto* index1 = c1.index.defined() ? c1.index.data_ptr<int64_t>() : nullptr;
-  for (int64_t r = 0; r < rows; ++r) {
-    const int64_t j = rarg[r];
-    if (j < 0 || !(rmax[r] == cbest[j])) continue;
-    const int64_t i0 = index0 ? index0[r] : r, j0 = index1 ? index1[j] : j;
-    if (!ok0[i0] || !ok1[j0]) continue;
-    const float p = std::exp(rmax[r]);
-    if (!(p > config.threshold)) continue;
-    i_out.push_back(i0);
-    j_out.push_back(j0);
-    conf_out.push_back(p);
-  }
+  torch::Tensor scratch = torch::empty({at::get_num_threads(), 2 * cols});
+  const DualLse lse = LogSumExps(sims, rows, cols, scratch);
+  const LogConfidenceExtrema extrema = Extrema(sims, lse, rows, cols, scratch);
+  ExtractMutual(extrema, c0, c1, allowed0, allowed1, config.threshold, i_out, j_out, conf_out);
 }
 
 torch::Tensor LongTensor(const std::vector<int64_t>& v) {

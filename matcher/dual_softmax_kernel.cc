@@ -115,6 +115,14 @@ void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into) {
   }
 }
 
+void FinishColumnLse(ColumnLseState state, int64_t cols, float* out) {
+  for (int64_t j = 0; j < cols; ++j) out[j] = state.max[j] + std::log(state.sum[j]);
+}
+
+void MergeColumnMax(const float* from, int64_t cols, float* into) {
+  for (int64_t j = 0; j < cols; ++j) into[j] = std::max(into[j], from[j]);
+}
+
 LOFLAT_MULTIVERSION void LogConfidenceMaxima(const float* sim, int64_t rows, int64_t cols,
                                              const float* row_lse, const float* col_lse,
                                              float* row_max, int64_t* row_argmax, float* col_max,

@@ -26,6 +26,12 @@ void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_
 // into = into + from (as log-sum-exps), column by column.
 void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into);
 
+// lse_j = max_j + log(sum_j): the state's log-sum-exps, written to out.
+void FinishColumnLse(ColumnLseState state, int64_t cols, float* out);
+
+// into_j = max(into_j, from_j): merges the column maxima of LogConfidenceMaxima.
+void MergeColumnMax(const float* from, int64_t cols, float* into);
+
 // With log P = 2 sim - row_lse_i - col_lse_j: each row's maximum and the first column holding it,
 // and the column maxima merged into col_max (start from -inf). scratch holds cols floats.
 void LogConfidenceMaxima(const float* sim, int64_t rows, int64_t cols, const float* row_lse,

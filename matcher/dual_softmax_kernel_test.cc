@@ -53,7 +53,7 @@ void RunLse(const Sim& s, int64_t split, std::vector<float>& row_lse, std::vecto
                     {max_b.data(), sum_b.data()}, scratch.data());
   MergeColumnLse({max_b.data(), sum_b.data()}, c, {max_a.data(), sum_a.data()});
   col_lse.resize(c);
-  for (int64_t j = 0; j < c; ++j) col_lse[j] = max_a[j] + std::log(sum_a[j]);
+  FinishColumnLse({max_a.data(), sum_a.data()}, c, col_lse.data());
 }
 
 TEST(DualSoftmaxKernel, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
@@ -104,6 +104,17 @@ TEST(DualSoftmaxKernel, LogConfidenceMaximaAndFirstColumnOfTies) {
   }
   for (int64_t j = 0; j < s.cols; ++j)
     ASSERT_NEAR(col_max[j], std::get<0>(logp.max(0))[j].item<double>(), 1e-4) << "column " << j;
+
+  // Rows split between two "threads", their column maxima merged: the same maxima.
+  const int64_t split = 7;
+  std::vector<float> max_a(s.cols, kNegInf), max_b(s.cols, kNegInf);
+  LogConfidenceMaxima(sim.data_ptr<float>(), split, s.cols, row_lse.data(), col_lse.data(),
+                      row_max.data(), row_arg.data(), max_a.data(), scratch.data());
+  LogConfidenceMaxima(sim.data_ptr<float>() + split * s.cols, s.rows - split, s.cols,
+                      row_lse.data() + split, col_lse.data(), row_max.data() + split,
+                      row_arg.data() + split, max_b.data(), scratch.data());
+  MergeColumnMax(max_b.data(), s.cols, max_a.data());
+  EXPECT_EQ(max_a, col_max);
 }
 
 }  // namespace

@@ -287,6 +287,7 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
   scales.k_scale = k_scale.expand({b, 1, 1, 1}).reshape({b});
   scales.out_scale = out_scale;
   scales.eps = FocusedLinearAttentionImpl::kEps;
+  // Focused: q is float32 (FusedFocusedFeatureMap) while the activations may be bf16.
   torch::Tensor out = FusedLinearAttention(q, k, v, h, scales).to(q_in.scalar_type());
   if (!focused) return out;
 

@@ -7,6 +7,7 @@
 #include <torch/torch.h>
 
 #include <mutex>
+#include <opencv2/core/utility.hpp>
 #include <set>
 #include <thread>
 
@@ -25,6 +26,7 @@ int AvailableCores() {
 int ConfigureTorchThreads(int requested) {
   const int threads = requested > 0 ? requested : AvailableCores();
   torch::set_num_threads(threads);
+  cv::setNumThreads(threads);  // the match refinement's cv::parallel_for_
   return torch::get_num_threads();
 }
 

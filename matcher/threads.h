@@ -1,12 +1,13 @@
-// Intra-op thread count for LibTorch, which starts with one thread on this platform.
+// Intra-op thread count for LibTorch, which starts with one thread on this platform (and for
+// OpenCV's parallel loops, which the match refinement runs).
 #pragma once
 
 #include <cstdint>
 
 namespace loflat {
 
-// Sets LibTorch's intra-op threads to `requested`, or to the cores this process may run on when
-// `requested` <= 0. Returns the count in effect.
+// Sets LibTorch's intra-op threads (and OpenCV's) to `requested`, or to the cores this process
+// may run on when `requested` <= 0. Returns LibTorch's count in effect.
 int ConfigureTorchThreads(int requested);
 
 // Sets OpenBLAS's own thread pool to `threads` and returns true, or returns false when the

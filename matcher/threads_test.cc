@@ -2,7 +2,9 @@
 
 #include <dlfcn.h>
 #include <gtest/gtest.h>
+
 #include <torch/torch.h>
+#include <opencv2/core/utility.hpp>
 
 namespace loflat {
 namespace {
@@ -30,6 +32,7 @@ TEST(Threads, BlasThreadsAreSetWhenTheBlasIsOpenBlas) {
 TEST(Threads, TorchThreadsFollowTheRequestOrTheCores) {
   EXPECT_GE(AvailableCores(), 1);
   EXPECT_EQ(ConfigureTorchThreads(1), 1);
+  EXPECT_EQ(cv::getNumThreads(), 1);
   EXPECT_EQ(ConfigureTorchThreads(0), AvailableCores());
 }
 

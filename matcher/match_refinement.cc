@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <opencv2/core/utility.hpp>
 #include <stdexcept>
@@ -41,12 +42,16 @@ class NeighbourGrid {
 
  private:
   int64_t Coordinate(double v) const { return static_cast<int64_t>(std::floor(v / cell_)); }
-  static int64_t Pack(int64_t x, int64_t y) { return (y << 32) ^ (x & 0xffffffff); }
-  int64_t Key(const Eigen::Vector2d& p) const { return Pack(Coordinate(p.x()), Coordinate(p.y())); }
+  static uint64_t Pack(int64_t x, int64_t y) {
+    return (static_cast<uint64_t>(y) << 32) ^ (static_cast<uint64_t>(x) & 0xffffffffu);
+  }
+  uint64_t Key(const Eigen::Vector2d& p) const {
+    return Pack(Coordinate(p.x()), Coordinate(p.y()));
+  }
 
   const std::vector<Eigen::Vector2d>& points_;
   double cell_, radius2_;
-  std::unordered_map<int64_t, std::vector<size_t>> cells_;
+  std::unordered_map<uint64_t, std::vector<size_t>> cells_;
 };
 
 // Least-squares x1 = A (x0 - p0) + b over `members`; false if they are too few or (nearly)
@@ -232,8 +237,10 @@ MatchRefinementStats RefineMatches(const cv::Mat& image0, const cv::Mat& image1,
       }
     });
     for (size_t k = 0; k < outcomes.size(); ++k) {
-      if (outcomes[k].outcome == Outcome::kMoved)
-        points1[k] = outcomes[k].position, moved[k] = true;
+      if (outcomes[k].outcome == Outcome::kMoved) {
+        points1[k] = outcomes[k].position;
+        moved[k] = true;
+      }
     }
   }
   double shift = 0.0;
@@ -263,6 +270,17 @@ MatchRefinementStats RefineMatches(const cv::Mat& image0, const cv::Mat& image1,
   stats.mean_shift = stats.moved > 0 ? shift / static_cast<double>(stats.moved) : 0.0;
   stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return stats;
+}
+
+std::string DescribeMatchRefinementOptions(const MatchRefinementOptions& o) {
+  char line[320];
+  std::snprintf(line, sizeof(line),
+                "patch %d, radius %d then %d, %d subpixel, min NCC %g, min std %g, neighbours "
+                "%g px >= %d within %g px, scale <= %g, start %s, %d passes",
+                o.patch_size, o.search_radius, o.later_search_radius, o.subpixel_iterations,
+                o.min_ncc, o.min_patch_std, o.neighbour_radius, o.min_neighbours,
+                o.max_fit_residual, o.max_scale_change, o.start_from_fit ? "fit" : "end", o.passes);
+  return line;
 }
 
 std::string DescribeMatchRefinement(const MatchRefinementStats& s) {

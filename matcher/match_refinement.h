@@ -72,6 +72,10 @@ MatchRefinementStats RefineMatches(const cv::Mat& image0, const cv::Mat& image1,
                                    std::vector<Eigen::Vector2d>& points1,
                                    const MatchRefinementOptions& options = {});
 
+// The settings in one line ("patch 11, radius 3 then 1, 2 passes, ..."): every field, so that
+// two option sets describe alike only if they refine alike (loflat_colmap_match's resume check).
+std::string DescribeMatchRefinementOptions(const MatchRefinementOptions& options);
+
 // "moved 812/1004 (mean 0.62 px) in 0.05 s; kept: 20 no warp, 31 flat, 90 not found, 51 low NCC".
 std::string DescribeMatchRefinement(const MatchRefinementStats& stats);
 

@@ -116,6 +116,27 @@ TEST(RefineMatches, KeepsEndsItCannotRefine) {
   EXPECT_EQ(RefineMatches(scene.image0, scene.image1, {}, none).matches, 0);
 }
 
+TEST(DescribeMatchRefinementOptions, EverySettingShows) {
+  const MatchRefinementOptions defaults;
+  const std::string base = DescribeMatchRefinementOptions(defaults);
+  std::vector<MatchRefinementOptions> changed(12, defaults);
+  changed[0].patch_size = 9;
+  changed[1].search_radius = 4;
+  changed[2].later_search_radius = 2;
+  changed[3].subpixel_iterations = 2;
+  changed[4].min_ncc = 0.75;
+  changed[5].min_patch_std = 0.02;
+  changed[6].neighbour_radius = 32.0;
+  changed[7].min_neighbours = 5;
+  changed[8].max_fit_residual = 2.0;
+  changed[9].max_scale_change = 3.0;
+  changed[10].start_from_fit = false;
+  changed[11].passes = 3;
+  for (size_t i = 0; i < changed.size(); ++i) {
+    EXPECT_NE(DescribeMatchRefinementOptions(changed[i]), base) << i;
+  }
+}
+
 TEST(RefineMatches, RejectsBadInput) {
   const PlaneScene scene;
   std::vector<Eigen::Vector2d> short1(scene.noisy1.begin(), scene.noisy1.begin() + 3);

@@ -52,7 +52,9 @@ LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
      << " resize=" << options_.resize_longer_side << " threshold=" << options_.threshold
      << " bidirectional=" << options_.bidirectional;
   // Unrefined ends were the only kind before the option existed: no suffix keeps their resume.
-  if (options_.refine_matches) fp << " refine=ncc" << matcher_options.refinement.patch_size;
+  if (options_.refine_matches) {
+    fp << " refine=" << DescribeMatchRefinementOptions(matcher_options.refinement);
+  }
   fingerprint_ = fp.str();
 }
 

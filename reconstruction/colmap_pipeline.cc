@@ -139,6 +139,10 @@ std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind
   std::vector<std::string> argv = {settings.colmap, "mapper",   "--database_path", database_path,
                                    "--image_path",  image_path, "--output_path",   output_path};
   AddThreads(argv, "--Mapper.num_threads", settings.threads);
+  // COLMAP discards every model with fewer than min(images, 10) registered images, so a
+  // 10-image collection with one image that does not register ends with no model at all
+  // (measured on sacre_coeur); the report takes the largest model anyway.
+  argv.insert(argv.end(), {"--Mapper.min_model_size", "3"});
   if (kind == MatchKind::kDense) {
     const std::vector<std::string> dense = DenseMapperOptions();
     argv.insert(argv.end(), dense.begin(), dense.end());

@@ -110,6 +110,7 @@ TEST(ColmapCommands, DenseMapperKeepsTwoViewTracksAndSiftKeepsTheDefaults) {
     EXPECT_TRUE(Contains(*argv, "--image_path", "img"));
     EXPECT_TRUE(Contains(*argv, "--output_path", "out"));
     EXPECT_TRUE(Contains(*argv, "--Mapper.num_threads", "2"));
+    EXPECT_TRUE(Contains(*argv, "--Mapper.min_model_size", "3"));
   }
   EXPECT_TRUE(Contains(dense, "--Mapper.tri_ignore_two_view_tracks", "0"));
   EXPECT_TRUE(Contains(dense, "--Mapper.ba_global_max_num_iterations", "100"));

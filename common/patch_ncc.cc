@@ -28,6 +28,19 @@ float Convolve(const cv::Mat& image, int x0, int y0, const float wx[4], const fl
   return sum;
 }
 
+// NCC of `values` (whose sum is `sum`) against a NormalizeReference'd reference.
+double NccAgainst(const std::vector<float>& values, double sum,
+                  const std::vector<float>& reference) {
+  const double mean = sum / static_cast<double>(values.size());
+  double dot = 0.0, norm2 = 0.0;
+  for (size_t i = 0; i < values.size(); ++i) {
+    const double b = values[i] - mean;
+    dot += reference[i] * b;
+    norm2 += b * b;
+  }
+  return norm2 > 1e-9 ? dot / std::sqrt(norm2) : 0.0;
+}
+
 // The NCC of the template at every integer offset in [-R, R]^2 from `start`, row-major. The
 // fractional part of a sample's position is the same at every integer offset, so its cubic
 // weights are computed once, not (2R + 1)^2 times. False if a sample leaves the image at some
@@ -59,14 +72,7 @@ bool IntegerNccGrid(const cv::Mat& image, const NccTemplate& tpl, const Eigen::V
         values[i] = Convolve<Pixel>(image, x0[i] + dx, y0[i] + dy, &wx[4 * i], &wy[4 * i]);
         sum += values[i];
       }
-      const double mean = sum / static_cast<double>(n);
-      double dot = 0.0, norm2 = 0.0;
-      for (size_t i = 0; i < n; ++i) {
-        const double b = values[i] - mean;
-        dot += (*tpl.reference)[i] * b;
-        norm2 += b * b;
-      }
-      scores[(dy + R) * side + (dx + R)] = norm2 > 1e-9 ? dot / std::sqrt(norm2) : 0.0;
+      scores[(dy + R) * side + (dx + R)] = NccAgainst(values, sum, *tpl.reference);
     }
   }
   return true;
@@ -124,14 +130,7 @@ bool PatchNcc(const cv::Mat& image, const NccTemplate& tpl, const Eigen::Vector2
     }
     sum += scratch[i];
   }
-  const double mean = sum / static_cast<double>(n);
-  double dot = 0.0, norm2 = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    const double b = scratch[i] - mean;
-    dot += (*tpl.reference)[i] * b;
-    norm2 += b * b;
-  }
-  *ncc = norm2 > 1e-9 ? dot / std::sqrt(norm2) : 0.0;
+  *ncc = NccAgainst(scratch, sum, *tpl.reference);
   return true;
 }
 

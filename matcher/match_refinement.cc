@@ -90,14 +90,12 @@ struct MatchOutcome {
 class Refiner {
  public:
   Refiner(const cv::Mat& image0, const cv::Mat& image1, const std::vector<Eigen::Vector2d>& points0,
-          const std::vector<Eigen::Vector2d>& points1, const MatchRefinementOptions& options,
-          int search_radius)
+          const std::vector<Eigen::Vector2d>& points1, const MatchRefinementOptions& options)
       : image0_(image0),
         image1_(image1),
         points0_(points0),
         points1_(points1),
         options_(options),
-        search_radius_(search_radius),
         grid_(points0, options.neighbour_radius) {
     const int half = options.patch_size / 2;
     for (int dy = -half; dy <= half; ++dy) {
@@ -106,8 +104,8 @@ class Refiner {
   }
 
   // Per-thread buffers are the caller's, so that matches can be refined in parallel.
-  MatchOutcome Refine(size_t k, std::vector<size_t>& members, std::vector<float>& reference,
-                      std::vector<float>& scratch) const {
+  MatchOutcome Refine(size_t k, int search_radius, std::vector<size_t>& members,
+                      std::vector<float>& reference, std::vector<float>& scratch) const {
     MatchOutcome out;
     const Eigen::Vector2d& p0 = points0_[k];
     Eigen::Matrix2d A;
@@ -131,7 +129,7 @@ class Refiner {
     for (const auto& u : patch_) tpl.offsets.push_back(A * u);
     const Eigen::Vector2d start = options_.start_from_fit ? b : points1_[k];
     const NccSearchResult found =
-        SearchNccPeak(image1_, tpl, start, {search_radius_, options_.subpixel_iterations}, scratch);
+        SearchNccPeak(image1_, tpl, start, {search_radius, options_.subpixel_iterations}, scratch);
     if (found.status != NccSearchStatus::kFound) {
       out.outcome = Outcome::kNotFound;
     } else if (found.ncc < options_.min_ncc) {
@@ -171,7 +169,6 @@ class Refiner {
   const std::vector<Eigen::Vector2d>& points0_;
   const std::vector<Eigen::Vector2d>& points1_;
   const MatchRefinementOptions& options_;
-  int search_radius_;
   NeighbourGrid grid_;
   std::vector<Eigen::Vector2d> patch_;
 };
@@ -224,16 +221,18 @@ MatchRefinementStats RefineMatches(const cv::Mat& image0, const cv::Mat& image1,
   const std::vector<Eigen::Vector2d> original = points1;
   std::vector<bool> moved(points0.size(), false);
   std::vector<MatchOutcome> outcomes(points0.size());
+  // The neighbour grid is over the image-0 ends, which no pass moves: built once. The refiner
+  // reads points1, which changes only between passes.
+  const Refiner refiner(image0, image1, points0, points1, options);
   for (int pass = 0; pass < options.passes; ++pass) {
     // Each match reads only the positions of the previous pass, so the result does not depend
     // on the order or the number of threads.
-    const Refiner refiner(image0, image1, points0, points1, options,
-                          pass == 0 ? options.search_radius : options.later_search_radius);
+    const int radius = pass == 0 ? options.search_radius : options.later_search_radius;
     cv::parallel_for_(cv::Range(0, static_cast<int>(points0.size())), [&](const cv::Range& range) {
       std::vector<size_t> members;
       std::vector<float> reference, scratch;
       for (int k = range.start; k < range.end; ++k) {
-        outcomes[k] = refiner.Refine(static_cast<size_t>(k), members, reference, scratch);
+        outcomes[k] = refiner.Refine(static_cast<size_t>(k), radius, members, reference, scratch);
       }
     });
     for (size_t k = 0; k < outcomes.size(); ++k) {

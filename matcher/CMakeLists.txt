@@ -13,6 +13,7 @@ add_library(loflat_matcher
   flops.cc
   image_preprocess.cc
   inference_optimization.cc
+  layer_norm_kernel.cc
   linear_attention_kernel.cc
   loflat_model.cc
   match_refinement.cc
@@ -69,6 +70,7 @@ if(LOFLAT_BUILD_TESTS)
     fine_matching_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc
+    layer_norm_kernel_test.cc
     linear_attention_kernel_test.cc
     loflat_model_test.cc
     match_refinement_test.cc

@@ -8,6 +8,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "matcher/bf16_bits.h"
 #include "matcher/kernel_multiversion.h"
 
 namespace loflat {
@@ -18,21 +19,12 @@ constexpr int64_t kGrain = int64_t{1} << 15;
 
 LOFLAT_MULTIVERSION void Bf16ToFloat(const uint16_t* __restrict in, int64_t n,
                                      float* __restrict out) {
-  for (int64_t i = 0; i < n; ++i) {
-    const uint32_t bits = static_cast<uint32_t>(in[i]) << 16;
-    std::memcpy(out + i, &bits, sizeof(float));
-  }
+  for (int64_t i = 0; i < n; ++i) out[i] = Bf16BitsToFloat(in[i]);
 }
 
 LOFLAT_MULTIVERSION void FloatToBf16(const float* __restrict in, int64_t n,
                                      uint16_t* __restrict out) {
-  for (int64_t i = 0; i < n; ++i) {
-    uint32_t bits;
-    std::memcpy(&bits, in + i, sizeof bits);
-    const uint32_t rounded = (bits + 0x7FFFu + ((bits >> 16) & 1u)) >> 16;
-    const bool nan = (bits & 0x7FFFFFFFu) > 0x7F800000u;
-    out[i] = static_cast<uint16_t>(nan ? 0x7FC0u : rounded);
-  }
+  for (int64_t i = 0; i < n; ++i) out[i] = FloatToBf16Bits(in[i]);
 }
 
 template <typename In, typename Out>

@@ -9,6 +9,7 @@
 
 #include "matcher/bf16_conversion.h"
 #include "matcher/fine_matching.h"
+#include "matcher/layer_norm_kernel.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/matrix_product.h"
 #include "matcher/position_encoding.h"
@@ -261,10 +262,21 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
   const int64_t b = q_in.size(0), l = q_in.size(1), s = k_in.size(1), c = q_in.size(2);
   const int64_t h = config_.nhead;
   const bool focused = config_.attention == AttentionType::kFocused;
+  if (!focused && !q_mask.defined() && !kv_mask.defined()) {
+    // The fine stage's windows: one pass from the products' rows to the merge's input.
+    const auto length = static_cast<double>(s);
+    return FusedEluLinearAttention(
+        q_in, k_in, v_in, h,
+        {torch::full({b}, 1.0 / length), torch::ones({b}), length, LinearAttentionImpl::kEps},
+        dtype_);
+  }
   torch::Tensor q, k;
-  const torch::Tensor v = ApplyMask(v_in, kv_mask);
+  // v feeds both the attention sums and the depth-wise branch: widened once (a bf16 product's
+  // slice comes out as contiguous float32 rows).
+  const torch::Tensor v = ToFloat32(ApplyMask(v_in, kv_mask));
   torch::Tensor kv_scale, k_scale;  // [B, 1, 1, 1] or scalars
   double out_scale = 1.0;
+  // The feature maps read the product's bf16 or float32 slices and return float32.
   if (focused) {
     const double p = config_.focusing_factor;
     constexpr double kKernelEps = FocusedLinearAttentionImpl::kKernelEps;
@@ -275,8 +287,8 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
                           : torch::full({b, 1, 1, 1}, static_cast<double>(s));
     kv_scale = k_scale = 1.0 / count;
   } else {
-    q = ApplyMask(F::elu(q_in) + 1, q_mask);
-    k = ApplyMask(F::elu(k_in) + 1, kv_mask);
+    q = FusedEluFeatureMap(q_in, q_mask);
+    k = FusedEluFeatureMap(k_in, kv_mask);
     kv_scale = torch::full({1, 1, 1, 1}, 1.0 / static_cast<double>(s));
     k_scale = torch::ones({1, 1, 1, 1});
     out_scale = static_cast<double>(s);
@@ -287,8 +299,7 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
   scales.k_scale = k_scale.expand({b, 1, 1, 1}).reshape({b});
   scales.out_scale = out_scale;
   scales.eps = FocusedLinearAttentionImpl::kEps;
-  // Focused: q is float32 (FusedFocusedFeatureMap) while the activations may be bf16.
-  torch::Tensor out = FusedLinearAttention(q, k, v, h, scales).to(q_in.scalar_type());
+  torch::Tensor out = FusedLinearAttention(q, k, v, h, scales);  // float32
   if (!focused) return out;
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
@@ -314,25 +325,29 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
   const int64_t c = config_.d_model;
   torch::Tensor q, k, v, hx;
   if (self) {
-    const torch::Tensor p = Product(x, layer.w_self);
+    const torch::Tensor p = ProductInWeightType(x, layer.w_self);
     q = p.narrow(-1, 0, c);
     k = p.narrow(-1, c, c);
     v = p.narrow(-1, 2 * c, c);
     hx = p.narrow(-1, 3 * c, 2 * c);
   } else {
-    const torch::Tensor pq = Product(x, layer.w_qh), pkv = Product(source, layer.w_kv);
+    const torch::Tensor pq = ProductInWeightType(x, layer.w_qh);
+    const torch::Tensor pkv = ProductInWeightType(source, layer.w_kv);
     q = pq.narrow(-1, 0, c);
     hx = pq.narrow(-1, c, 2 * c);
     k = pkv.narrow(-1, 0, c);
     v = pkv.narrow(-1, c, c);
   }
-  torch::Tensor message = Attend(layer, q, k, v, x_mask, source_mask, x_grid, source_grid);
-  message = torch::layer_norm(Product(message, layer.w_merge), {c}, layer.norm1_w, layer.norm1_b,
-                              layer.norm1_eps);
-  const torch::Tensor hidden = Product(message, layer.w_mlp_m).add_(hx).relu_();
-  message = torch::layer_norm(Product(hidden, layer.w_mlp2), {c}, layer.norm2_w, layer.norm2_b,
-                              layer.norm2_eps);
-  return x + message;
+  const torch::Tensor attended = Attend(layer, q, k, v, x_mask, source_mask, x_grid, source_grid);
+  // Products stay in their dtype (bf16 on the mixed path): the fused LayerNorms read them as
+  // they are and write what the next step reads, the MLP's input in the products' dtype and the
+  // layer's output, with the residual, in the tokens' float32.
+  const torch::Tensor message =
+      FusedLayerNorm(ProductInWeightType(attended, layer.w_merge), layer.norm1_w, layer.norm1_b,
+                     layer.norm1_eps, dtype_);
+  const torch::Tensor hidden = ProductInWeightType(message, layer.w_mlp_m).add_(hx).relu_();
+  return FusedLayerNorm(ProductInWeightType(hidden, layer.w_mlp2), layer.norm2_w, layer.norm2_b,
+                        layer.norm2_eps, x.scalar_type(), /*residual=*/x);
 }
 
 std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f0, torch::Tensor f1,

@@ -9,7 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "matcher/bf16_bits.h"
 #include "matcher/bf16_conversion.h"
+#include "matcher/dual_softmax_kernel.h"
 #include "matcher/kernel_multiversion.h"
 
 namespace loflat {
@@ -153,21 +155,22 @@ LOFLAT_INLINE float Power(float r, float p) {
 // powers with their squared norm, the rescaling. The sums and the maximum run over kLanes
 // independent partial results, which the compiler vectorises (a single float accumulator is a
 // serial chain of adds without -ffast-math).
-LOFLAT_MULTIVERSION void FocusedToken(const float* __restrict x, const float* __restrict inv_scale,
-                                      int64_t c, float kernel_eps, float p, float* __restrict out) {
+template <typename T>
+LOFLAT_INLINE void FocusedTokenBody(const T* __restrict x, const float* __restrict inv_scale,
+                                    int64_t c, float kernel_eps, float p, float* __restrict out) {
   constexpr int64_t kLanes = 16;
   float norm2[kLanes] = {}, peak[kLanes] = {}, pnorm2[kLanes] = {};
   const int64_t whole = c - c % kLanes;
   for (int64_t j = 0; j < whole; j += kLanes) {
     for (int64_t u = 0; u < kLanes; ++u) {
-      const float y = (std::max(x[j + u], 0.0f) + kernel_eps) * inv_scale[j + u];
+      const float y = (std::max(LoadAsFloat(x, j + u), 0.0f) + kernel_eps) * inv_scale[j + u];
       out[j + u] = y;
       norm2[u] += y * y;
       peak[u] = peak[u] > y ? peak[u] : y;
     }
   }
   for (int64_t j = whole; j < c; ++j) {
-    const float y = (std::max(x[j], 0.0f) + kernel_eps) * inv_scale[j];
+    const float y = (std::max(LoadAsFloat(x, j), 0.0f) + kernel_eps) * inv_scale[j];
     out[j] = y;
     norm2[0] += y * y;
     peak[0] = std::max(peak[0], y);
@@ -194,6 +197,74 @@ LOFLAT_MULTIVERSION void FocusedToken(const float* __restrict x, const float* __
   for (int64_t u = 0; u < kLanes; ++u) sum_p2 += pnorm2[u];
   const float f = std::sqrt(sum_y2) / std::sqrt(sum_p2);
   for (int64_t j = 0; j < c; ++j) out[j] *= f;
+}
+
+// Feature maps read float32 or bf16 rows (a bf16 product's q and k slices) without a copy.
+LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, int64_t c,
+                                      float kernel_eps, float p, float* out) {
+  FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
+}
+LOFLAT_MULTIVERSION void FocusedToken(const uint16_t* x, const float* inv_scale, int64_t c,
+                                      float kernel_eps, float p, float* out) {
+  FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
+}
+
+// elu(x) + 1 of one token: e^x where x <= 0 (exactly elu + 1 there), x + 1 elsewhere.
+template <typename T>
+LOFLAT_INLINE void EluTokenBody(const T* __restrict x, int64_t c, float* __restrict out) {
+  for (int64_t j = 0; j < c; ++j) out[j] = std::min(LoadAsFloat(x, j), 0.0f);
+  ExpInPlace(out, c);
+  for (int64_t j = 0; j < c; ++j) {
+    const float v = LoadAsFloat(x, j);
+    out[j] = v > 0.0f ? v + 1.0f : out[j];
+  }
+}
+LOFLAT_MULTIVERSION void EluToken(const float* x, int64_t c, float* out) {
+  EluTokenBody(x, c, out);
+}
+LOFLAT_MULTIVERSION void EluToken(const uint16_t* x, int64_t c, float* out) {
+  EluTokenBody(x, c, out);
+}
+
+// rows x width values at a row stride to / from a dense float32 block (the windowed attention's
+// L1 buffers).
+template <typename T>
+LOFLAT_INLINE void GatherRowsBody(const T* __restrict src, int64_t stride, int64_t rows,
+                                  int64_t width, float* __restrict dst) {
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t j = 0; j < width; ++j) dst[r * width + j] = LoadAsFloat(src + r * stride, j);
+  }
+}
+template <typename T>
+LOFLAT_INLINE void ScatterRowsBody(const float* __restrict src, int64_t rows, int64_t width,
+                                   T* __restrict dst, int64_t stride) {
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t j = 0; j < width; ++j) StoreFromFloat(dst + r * stride, j, src[r * width + j]);
+  }
+}
+LOFLAT_MULTIVERSION void GatherRows(const float* src, int64_t stride, int64_t rows, int64_t width,
+                                    float* dst) {
+  GatherRowsBody(src, stride, rows, width, dst);
+}
+LOFLAT_MULTIVERSION void GatherRows(const uint16_t* src, int64_t stride, int64_t rows,
+                                    int64_t width, float* dst) {
+  GatherRowsBody(src, stride, rows, width, dst);
+}
+LOFLAT_MULTIVERSION void ScatterRows(const float* src, int64_t rows, int64_t width, float* dst,
+                                     int64_t stride) {
+  ScatterRowsBody(src, rows, width, dst, stride);
+}
+LOFLAT_MULTIVERSION void ScatterRows(const float* src, int64_t rows, int64_t width, uint16_t* dst,
+                                     int64_t stride) {
+  ScatterRowsBody(src, rows, width, dst, stride);
+}
+
+// x <- elu(x) + 1 over a dense block; scratch holds n floats.
+LOFLAT_MULTIVERSION void EluPlusOneInPlace(float* __restrict x, int64_t n,
+                                           float* __restrict scratch) {
+  for (int64_t i = 0; i < n; ++i) scratch[i] = std::min(x[i], 0.0f);
+  ExpInPlace(scratch, n);
+  for (int64_t i = 0; i < n; ++i) x[i] = x[i] > 0.0f ? x[i] + 1.0f : scratch[i];
 }
 
 // The backward of one (batch element, head): with n_t = q_t KV, d_t = q_t . ksum + eps and
@@ -378,6 +449,101 @@ torch::Tensor FusedLinearAttention(const torch::Tensor& q_in, const torch::Tenso
   return ConvertTo(out, q_in.scalar_type());
 }
 
+namespace {
+
+bool Bf16OrFloat(const torch::Tensor& t) {
+  return t.scalar_type() == torch::kBFloat16 || t.scalar_type() == torch::kFloat32;
+}
+
+// Rows of [B, N, C] with a unit channel stride, in float32 or bf16; anything else converted.
+torch::Tensor ReadableRows(const torch::Tensor& x) {
+  return Bf16OrFloat(x) && x.stride(2) == 1 ? x : Float32Rows(x);
+}
+
+// A [B, N, C] tensor's rows for (batch element b, head h) as typed pointers.
+struct RowView {
+  const void* data;
+  bool bf16;
+  int64_t batch_stride, row_stride;
+};
+
+RowView ViewRows(const torch::Tensor& x) {
+  return {x.data_ptr(), x.scalar_type() == torch::kBFloat16, x.stride(0), x.stride(1)};
+}
+
+void Gather(const RowView& x, int64_t b, int64_t offset, int64_t rows, int64_t width, float* dst) {
+  const int64_t at = b * x.batch_stride + offset;
+  if (x.bf16) {
+    GatherRows(static_cast<const uint16_t*>(x.data) + at, x.row_stride, rows, width, dst);
+  } else {
+    GatherRows(static_cast<const float*>(x.data) + at, x.row_stride, rows, width, dst);
+  }
+}
+
+}  // namespace
+
+torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
+                                      const torch::Tensor& v_in, int64_t heads,
+                                      const LinearAttentionScales& scales,
+                                      torch::ScalarType out_type) {
+  RECORD_FUNCTION("loflat::FusedEluLinearAttention", std::vector<c10::IValue>({q_in, k_in}));
+  CheckShapes(q_in, k_in, v_in, heads, scales);
+  if (out_type != torch::kFloat32 && out_type != torch::kBFloat16)
+    Fail("FusedEluLinearAttention: the output must be float32 or bf16");
+  const torch::Tensor q = ReadableRows(q_in), k = ReadableRows(k_in), v = ReadableRows(v_in);
+  const torch::Tensor kv_scale = scales.kv_scale.to(torch::kFloat32).contiguous().view({-1});
+  const torch::Tensor k_scale = scales.k_scale.to(torch::kFloat32).contiguous().view({-1});
+  const int64_t batch = q.size(0), l = q.size(1), s = k.size(1), c = q.size(2);
+  const int64_t dh = c / heads;
+  torch::Tensor out = torch::empty({batch, l, c}, q_in.options().dtype(out_type));
+  if (out.numel() == 0) return out;
+  const RowView qv = ViewRows(q), kv_rows = ViewRows(k), vv = ViewRows(v);
+  const float* kvs = kv_scale.data_ptr<float>();
+  const float* kss = k_scale.data_ptr<float>();
+  void* op = out.data_ptr();
+  const bool out_bf16 = out_type == torch::kBFloat16;
+  const auto out_scale = static_cast<float>(scales.out_scale);
+  const auto eps = static_cast<float>(scales.eps);
+
+  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * dh * dh));
+  at::parallel_for(0, batch * heads, grain, [&](int64_t begin, int64_t end) {
+    const auto n2 = static_cast<size_t>(dh * dh), n1 = static_cast<size_t>(dh);
+    const auto ns = static_cast<size_t>(s * dh), nl = static_cast<size_t>(l * dh);
+    // kv, ksum, num, then the token blocks: k, v, q, out and the exponential's scratch.
+    std::vector<float> buf(n2 + 2 * n1 + 2 * ns + 2 * nl + std::max(ns, nl));
+    float* kv = buf.data();
+    float* ksum = kv + n2;
+    float* num = ksum + n1;
+    float* kb = num + n1;
+    float* vb = kb + ns;
+    float* qb = vb + ns;
+    float* ob = qb + nl;
+    float* scratch = ob + nl;
+    for (int64_t task = begin; task < end; ++task) {
+      const int64_t b = task / heads, h = task % heads;
+      Gather(kv_rows, b, h * dh, s, dh, kb);
+      Gather(vv, b, h * dh, s, dh, vb);
+      EluPlusOneInPlace(kb, s * dh, scratch);
+      std::fill(kv, kv + n2, 0.0f);
+      std::fill(ksum, ksum + n1, 0.0f);
+      AccumulateKv(kb, dh, vb, dh, s, dh, kv, ksum);
+      const float a = kvs[b], ks = kss[b];
+      for (size_t i = 0; i < n2; ++i) kv[i] *= a;
+      for (size_t i = 0; i < n1; ++i) ksum[i] *= ks;
+      Gather(qv, b, h * dh, l, dh, qb);
+      EluPlusOneInPlace(qb, l * dh, scratch);
+      ApplyKv(qb, dh, l, dh, kv, ksum, out_scale, eps, ob, dh, num);
+      const int64_t at = b * l * c + h * dh;
+      if (out_bf16) {
+        ScatterRows(ob, l, dh, static_cast<uint16_t*>(op) + at, c);
+      } else {
+        ScatterRows(ob, l, dh, static_cast<float*>(op) + at, c);
+      }
+    }
+  });
+  return out;
+}
+
 LinearAttentionGrads FusedLinearAttentionBackward(const torch::Tensor& grad_out,
                                                   const torch::Tensor& q_in,
                                                   const torch::Tensor& k_in,
@@ -477,44 +643,73 @@ torch::Tensor LinearAttentionWithGrad(const torch::Tensor& q, const torch::Tenso
                                         scales.k_scale.detach(), scales.out_scale, scales.eps);
 }
 
+namespace {
+
+// The token loop shared by the feature maps: x [B, N, C] float32 or bf16 with a unit channel
+// stride (any other layout or dtype is converted first), mask [B, N] or undefined; map(x_row,
+// out_row) writes one valid token's C float32 values, invalid tokens come out zero.
+template <typename MapToken>
+torch::Tensor MapTokens(const torch::Tensor& x_in, const torch::Tensor& mask_in,
+                        const std::string& name, const MapToken& map) {
+  if (x_in.dim() != 3) Fail(name + "x must be [B, N, C]");
+  const int64_t batch = x_in.size(0), n = x_in.size(1), c = x_in.size(2);
+  if (mask_in.defined() && (mask_in.dim() != 2 || mask_in.size(0) != batch || mask_in.size(1) != n))
+    Fail(name + "mask must be [B, N]");
+  const bool bf16 = x_in.scalar_type() == torch::kBFloat16 && x_in.stride(2) == 1;
+  const torch::Tensor x = bf16 ? x_in : Float32Rows(x_in);
+  const torch::Tensor mask =
+      mask_in.defined() ? mask_in.to(torch::kBool).contiguous() : torch::Tensor();
+  torch::Tensor out = torch::empty(
+      {batch, n, c},
+      x_in.options().dtype(torch::kFloat32).memory_format(at::MemoryFormat::Contiguous));
+  const int64_t xb_stride = x.stride(0), xt_stride = x.stride(1);
+  const bool* mp = mask.defined() ? mask.data_ptr<bool>() : nullptr;
+  float* op = out.data_ptr<float>();
+  const int64_t grain = std::max<int64_t>(1, 16384 / std::max<int64_t>(1, c));
+  auto run = [&](const auto* xp) {
+    at::parallel_for(0, batch * n, grain, [&](int64_t begin, int64_t end) {
+      for (int64_t token = begin; token < end; ++token) {
+        float* ot = op + token * c;
+        if (mp != nullptr && !mp[token]) {
+          std::fill(ot, ot + c, 0.0f);
+          continue;
+        }
+        const int64_t b = token / n, t = token % n;
+        map(xp + b * xb_stride + t * xt_stride, ot);
+      }
+    });
+  };
+  if (bf16) {
+    run(static_cast<const uint16_t*>(x.data_ptr()));
+  } else {
+    run(x.data_ptr<float>());
+  }
+  return out;
+}
+
+}  // namespace
+
 torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x_in, const torch::Tensor& scale_in,
                                      double p, double kernel_eps, const torch::Tensor& mask_in) {
   RECORD_FUNCTION("loflat::FusedFocusedFeatureMap", std::vector<c10::IValue>({x_in}));
   const std::string name = "FusedFocusedFeatureMap: ";
-  if (x_in.dim() != 3) Fail(name + "x must be [B, N, C]");
-  const int64_t batch = x_in.size(0), n = x_in.size(1), c = x_in.size(2);
-  if (scale_in.numel() != c) Fail(name + "scale needs one value per channel");
+  if (x_in.dim() == 3 && scale_in.numel() != x_in.size(2))
+    Fail(name + "scale needs one value per channel");
   if (p < 1.0) Fail(name + "p must be >= 1");
-  if (mask_in.defined() && (mask_in.dim() != 2 || mask_in.size(0) != batch || mask_in.size(1) != n))
-    Fail(name + "mask must be [B, N]");
-  const torch::Tensor x = Float32Rows(x_in);
   const torch::Tensor inv_scale = (1.0 / scale_in.to(torch::kFloat32)).contiguous().view({-1});
-  const torch::Tensor mask =
-      mask_in.defined() ? mask_in.to(torch::kBool).contiguous() : torch::Tensor();
-  torch::Tensor out =
-      torch::empty({batch, n, c}, x.options().memory_format(at::MemoryFormat::Contiguous));
-
-  const float* xp = x.data_ptr<float>();
-  const int64_t xb_stride = x.stride(0), xt_stride = x.stride(1);
   const float* is = inv_scale.data_ptr<float>();
-  const bool* mp = mask.defined() ? mask.data_ptr<bool>() : nullptr;
-  float* op = out.data_ptr<float>();
+  const int64_t c = x_in.dim() == 3 ? x_in.size(2) : 0;
   const auto keps = static_cast<float>(kernel_eps);
   const auto pf = static_cast<float>(p);
+  return MapTokens(x_in, mask_in, name,
+                   [&](const auto* x, float* out) { FocusedToken(x, is, c, keps, pf, out); });
+}
 
-  const int64_t grain = std::max<int64_t>(1, 16384 / std::max<int64_t>(1, c));
-  at::parallel_for(0, batch * n, grain, [&](int64_t begin, int64_t end) {
-    for (int64_t token = begin; token < end; ++token) {
-      float* ot = op + token * c;
-      if (mp != nullptr && !mp[token]) {
-        std::fill(ot, ot + c, 0.0f);
-        continue;
-      }
-      const int64_t b = token / n, t = token % n;
-      FocusedToken(xp + b * xb_stride + t * xt_stride, is, c, keps, pf, ot);
-    }
-  });
-  return out;
+torch::Tensor FusedEluFeatureMap(const torch::Tensor& x_in, const torch::Tensor& mask_in) {
+  RECORD_FUNCTION("loflat::FusedEluFeatureMap", std::vector<c10::IValue>({x_in}));
+  const int64_t c = x_in.dim() == 3 ? x_in.size(2) : 0;
+  return MapTokens(x_in, mask_in,
+                   "FusedEluFeatureMap: ", [&](const auto* x, float* out) { EluToken(x, c, out); });
 }
 
 }  // namespace loflat

@@ -12,6 +12,9 @@
 // instead of ten element-wise passes over [B, N, C] (the coarse transformer is memory-bound on
 // these at 2 cores). Computed as (y / max y)^p like the trainable model, which avoids overflow.
 //
+// FusedEluFeatureMap: elu(x) + 1, the kernel function of LoFTR's linear attention (the fine
+// stage), in one pass instead of three.
+//
 // Inputs may be strided views (e.g. slices of a fused q/k/v product) as long as the channel
 // dimension is contiguous; other dtypes are computed in float32.
 #pragma once
@@ -34,6 +37,17 @@ torch::Tensor FusedLinearAttention(const torch::Tensor& q, const torch::Tensor& 
                                    const torch::Tensor& v, int64_t heads,
                                    const LinearAttentionScales& scales);
 
+// FusedLinearAttention of elu(q) + 1 and elu(k) + 1 (LoFTR's linear attention, the fine stage)
+// straight from the products' rows: q, k, v float32 or bf16 with a unit channel stride (slices
+// of a fused product included), no masks. Per (batch element, head) the slices go into L1
+// buffers, through the feature map and the sums, and out in `out_type` (float32 or bf16): the
+// fine stage's thousands of 25-token windows make it memory-bound, and the separate feature
+// maps and conversions wrote and read each of its tensors three more times.
+torch::Tensor FusedEluLinearAttention(const torch::Tensor& q, const torch::Tensor& k,
+                                      const torch::Tensor& v, int64_t heads,
+                                      const LinearAttentionScales& scales,
+                                      torch::ScalarType out_type);
+
 // Gradients of FusedLinearAttention's output with respect to q, k and v (float32, contiguous),
 // for `grad_out` [B, L, C]. Recomputes K V per head instead of storing it.
 struct LinearAttentionGrads {
@@ -53,7 +67,11 @@ torch::Tensor LinearAttentionWithGrad(const torch::Tensor& q, const torch::Tenso
 
 // x [B, N, C], scale [C] (or any shape with C elements; positive), p >= 1; mask [B, N] bool
 // (true = valid) or undefined: invalid tokens come out zero. Returns contiguous float32.
+// The feature maps read float32 or bf16 x without a copy (other dtypes are converted).
 torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x, const torch::Tensor& scale, double p,
                                      double kernel_eps, const torch::Tensor& mask = {});
+
+// elu(x) + 1 of x [B, N, C]; mask as above. Returns contiguous float32.
+torch::Tensor FusedEluFeatureMap(const torch::Tensor& x, const torch::Tensor& mask = {});
 
 }  // namespace loflat

@@ -212,5 +212,89 @@ TEST(FusedFocusedFeatureMapTest, ReadsStridedInputAndRefusesBadArguments) {
                std::invalid_argument);
 }
 
+TEST(FusedEluLinearAttentionTest, EqualsTheExplicitAttentionOfEluFeatures) {
+  torch::manual_seed(14);
+  const auto sc = Scales(120, 1.0 / 25, 1.0, 25.0);
+  // Float32 inputs, both output types; 16- and 8-wide heads, and an odd width.
+  for (const int64_t heads : {4, 8, 5}) {
+    const int64_t c = heads == 5 ? 40 : 64;
+    const auto q = torch::randn({120, 25, c}), k = torch::randn({120, 25, c});
+    const auto v = torch::randn({120, 25, c});
+    const auto ref = Reference(torch::elu(q) + 1, torch::elu(k) + 1, v, heads, sc);
+    const auto out = FusedEluLinearAttention(q, k, v, heads, sc, torch::kFloat32);
+    EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-5) << heads;
+    const auto out16 = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
+    EXPECT_EQ(out16.scalar_type(), torch::kBFloat16);
+    EXPECT_TRUE(torch::equal(out16, out.to(torch::kBFloat16))) << heads;
+  }
+}
+
+TEST(FusedEluLinearAttentionTest, ReadsBf16SlicesOfOneProductAndRefusesBadInput) {
+  torch::manual_seed(15);
+  // q, k and v as slices of one fused bf16 product, as the fine stage's self layers pass them.
+  const auto product = torch::randn({50, 25, 3 * 64}).to(torch::kBFloat16);
+  const auto q = product.narrow(2, 0, 64), k = product.narrow(2, 64, 64),
+             v = product.narrow(2, 128, 64);
+  const auto sc = Scales(50, 1.0 / 25, 1.0, 25.0);
+  const auto out = FusedEluLinearAttention(q, k, v, 4, sc, torch::kFloat32);
+  const auto qf = q.to(torch::kFloat32), kf = k.to(torch::kFloat32), vf = v.to(torch::kFloat32);
+  EXPECT_LT((out.to(torch::kFloat64) - Reference(torch::elu(qf) + 1, torch::elu(kf) + 1, vf, 4, sc))
+                .abs()
+                .max()
+                .item<double>(),
+            1e-5);
+  // The same as the unfused steps on float32 copies.
+  const auto unfused =
+      FusedLinearAttention(FusedEluFeatureMap(qf), FusedEluFeatureMap(kf), vf, 4, sc);
+  EXPECT_LT((out - unfused).abs().max().item<float>(), 1e-5);
+  EXPECT_THROW(FusedEluLinearAttention(q, k, v, 3, sc, torch::kFloat32), std::invalid_argument);
+  EXPECT_THROW(FusedEluLinearAttention(q, k, v, 4, sc, torch::kFloat64), std::invalid_argument);
+  EXPECT_THROW(FusedEluLinearAttention(q, k.narrow(1, 0, 20), v, 4, sc, torch::kFloat32),
+               std::invalid_argument);
+}
+
+// A bf16 product's slice is read as it is: the same result as from its exact float32 widening.
+TEST(FusedFocusedFeatureMapTest, ReadsBf16SlicesAsTheirFloatValues) {
+  torch::manual_seed(12);
+  const auto product = torch::randn({2, 40, 96}).to(torch::kBFloat16);
+  const auto x = product.narrow(2, 32, 32);
+  const auto scale = torch::rand({32}) + 0.3;
+  const auto mask = torch::rand({2, 40}) > 0.2;
+  const auto out = FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, mask);
+  EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+  EXPECT_TRUE(
+      torch::equal(out, FusedFocusedFeatureMap(x.to(torch::kFloat32), scale, 3.0, 1e-6, mask)));
+}
+
+TEST(FusedEluFeatureMapTest, EqualsEluPlusOneInFloatAndBf16) {
+  torch::manual_seed(13);
+  // Wide range: the exponential's domain far below zero, and values either side of it.
+  const auto x = torch::randn({3, 25, 64}) * 6;
+  const auto mask = torch::rand({3, 25}) > 0.3;
+  for (const bool masked : {false, true}) {
+    const torch::Tensor m = masked ? mask : torch::Tensor();
+    const auto out = FusedEluFeatureMap(x, m);
+    torch::Tensor ref = torch::where(x.to(torch::kFloat64) > 0, x.to(torch::kFloat64) + 1,
+                                     x.to(torch::kFloat64).exp());
+    if (masked) ref = ref * mask.unsqueeze(-1).to(torch::kFloat64);
+    EXPECT_LT(((out.to(torch::kFloat64) - ref).abs() / (ref.abs() + 1e-30)).max().item<double>(),
+              1e-6)
+        << (masked ? "masked" : "");
+  }
+  // bf16 slices and ragged channel counts.
+  const auto product = (torch::randn({2, 9, 3 * 19}) * 3).to(torch::kBFloat16);
+  const auto slice = product.narrow(2, 19, 19);
+  EXPECT_TRUE(
+      torch::equal(FusedEluFeatureMap(slice), FusedEluFeatureMap(slice.to(torch::kFloat32))));
+  EXPECT_LT((FusedEluFeatureMap(slice) - (torch::elu(slice.to(torch::kFloat32)) + 1))
+                .abs()
+                .max()
+                .item<float>(),
+            1e-6);
+  EXPECT_THROW(FusedEluFeatureMap(torch::zeros({4, 8})), std::invalid_argument);
+  EXPECT_THROW(FusedEluFeatureMap(x, torch::ones({3, 24}, torch::kBool)), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace loflat

@@ -16,4 +16,8 @@ torch::Tensor ProductWeight(const torch::Tensor& w, torch::ScalarType dtype);
 // result [..., out].
 torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w);
 
+// The same product left in w's dtype, for consumers that read bf16 rows themselves (the fused
+// kernels): widening a bf16 product to float32 is a pass over memory of its own.
+torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w);
+
 }  // namespace loflat

@@ -25,5 +25,20 @@ TEST(MatrixProduct, EqualsTheFloat64ProductInBothPrecisions) {
   EXPECT_EQ(Product(torch::empty({0, 24}), ProductWeight(w, torch::kFloat32)).size(0), 0);
 }
 
+TEST(MatrixProduct, InWeightTypeKeepsTheProductsDtype) {
+  torch::manual_seed(22);
+  const torch::Tensor x = torch::randn({5, 9, 16}), w = torch::randn({12, 16});
+  const torch::Tensor wb = ProductWeight(w, torch::kBFloat16);
+  const torch::Tensor raw = ProductInWeightType(x, wb);
+  EXPECT_EQ(raw.scalar_type(), torch::kBFloat16);
+  EXPECT_EQ(raw.sizes(), (std::vector<int64_t>{5, 9, 12}));
+  // Product is exactly its widening (bf16 -> float32 is exact).
+  EXPECT_TRUE(torch::equal(raw.to(torch::kFloat32), Product(x, wb)));
+  const torch::Tensor wf = ProductWeight(w, torch::kFloat32);
+  EXPECT_EQ(ProductInWeightType(x, wf).scalar_type(), torch::kFloat32);
+  EXPECT_TRUE(torch::equal(ProductInWeightType(x, wf), Product(x, wf)));
+  EXPECT_EQ(ProductInWeightType(torch::empty({0, 16}), wb).scalar_type(), torch::kBFloat16);
+}
+
 }  // namespace
 }  // namespace loflat

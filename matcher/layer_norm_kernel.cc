@@ -1,0 +1,192 @@
+#include "matcher/layer_norm_kernel.h"
+
+#include <ATen/Parallel.h>
+#include <ATen/record_function.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "matcher/bf16_bits.h"
+#include "matcher/kernel_multiversion.h"
+
+namespace loflat {
+namespace {
+
+[[noreturn]] void Fail(const std::string& what) {
+  throw std::invalid_argument("FusedLayerNorm: " + what);
+}
+
+bool Supported(torch::ScalarType t) {
+  return t == torch::kFloat32 || t == torch::kBFloat16;
+}
+
+int64_t RowStride(const torch::Tensor& rows) {
+  return rows.dim() >= 2 ? rows.stride(-2) : rows.size(-1);
+}
+
+// Whether the rows of a [..., C] tensor sit at multiples of one row stride (narrowed views of
+// a product's output do); otherwise the tensor is copied to contiguous first.
+bool UniformRows(const torch::Tensor& t) {
+  if (t.stride(-1) != 1) return false;
+  int64_t expected = RowStride(t);
+  for (int64_t d = t.dim() - 3; d >= 0; --d) {
+    expected *= t.size(d + 1);
+    if (t.size(d) > 1 && t.stride(d) != expected) return false;
+  }
+  return true;
+}
+
+torch::Tensor Rows(const torch::Tensor& t) {
+  return UniformRows(t) ? t : t.contiguous();
+}
+
+template <typename T>
+LOFLAT_INLINE void Load(const T* __restrict in, int64_t c, float* __restrict out) {
+  for (int64_t j = 0; j < c; ++j) out[j] = LoadAsFloat(in, j);
+}
+
+template <typename T>
+LOFLAT_INLINE void Store(const float* __restrict in, int64_t c, T* __restrict out) {
+  for (int64_t j = 0; j < c; ++j) StoreFromFloat(out, j, in[j]);
+}
+
+// Sums over kLanes independent partial results, which GCC vectorises (one float accumulator is
+// a serial chain of adds without -ffast-math).
+constexpr int64_t kLanes = 16;
+
+LOFLAT_INLINE float Sum(const float* __restrict x, int64_t c) {
+  float lanes[kLanes] = {};
+  const int64_t whole = c - c % kLanes;
+  for (int64_t j = 0; j < whole; j += kLanes) {
+    for (int64_t u = 0; u < kLanes; ++u) lanes[u] += x[j + u];
+  }
+  for (int64_t j = whole; j < c; ++j) lanes[0] += x[j];
+  float s = 0.0f;
+  for (int64_t u = 0; u < kLanes; ++u) s += lanes[u];
+  return s;
+}
+
+LOFLAT_INLINE float SquaredDeviations(const float* __restrict x, int64_t c, float mean) {
+  float lanes[kLanes] = {};
+  const int64_t whole = c - c % kLanes;
+  for (int64_t j = 0; j < whole; j += kLanes) {
+    for (int64_t u = 0; u < kLanes; ++u) {
+      const float d = x[j + u] - mean;
+      lanes[u] += d * d;
+    }
+  }
+  for (int64_t j = whole; j < c; ++j) {
+    const float d = x[j] - mean;
+    lanes[0] += d * d;
+  }
+  float s = 0.0f;
+  for (int64_t u = 0; u < kLanes; ++u) s += lanes[u];
+  return s;
+}
+
+struct RowArgs {
+  const void* x;
+  int64_t x_stride;
+  const void* residual;  // nullptr: none
+  int64_t residual_stride;
+  const float* weight;
+  const float* bias;
+  float eps;
+  void* out;
+  int64_t c;
+};
+
+// Rows [begin, end): two passes over a float row buffer (mean, then the squared deviations,
+// which is exact where E[x^2] - mean^2 cancels).
+template <typename In, typename Res, typename Out>
+LOFLAT_INLINE void NormaliseRowsBody(const RowArgs& a, int64_t begin, int64_t end, float* buf,
+                                     float* res) {
+  const int64_t c = a.c;
+  const float inv_c = 1.0f / static_cast<float>(c);
+  for (int64_t r = begin; r < end; ++r) {
+    Load(static_cast<const In*>(a.x) + r * a.x_stride, c, buf);
+    const float mean = Sum(buf, c) * inv_c;
+    const float inv_std = 1.0f / std::sqrt(SquaredDeviations(buf, c, mean) * inv_c + a.eps);
+    for (int64_t j = 0; j < c; ++j) buf[j] = (buf[j] - mean) * inv_std * a.weight[j] + a.bias[j];
+    if (a.residual != nullptr) {
+      Load(static_cast<const Res*>(a.residual) + r * a.residual_stride, c, res);
+      for (int64_t j = 0; j < c; ++j) buf[j] += res[j];
+    }
+    Store(buf, c, static_cast<Out*>(a.out) + r * c);
+  }
+}
+
+#define LOFLAT_LAYER_NORM_VARIANT(Name, In, Res, Out)                                     \
+  LOFLAT_MULTIVERSION void Name(const RowArgs& a, int64_t begin, int64_t end, float* buf, \
+                                float* res) {                                             \
+    NormaliseRowsBody<In, Res, Out>(a, begin, end, buf, res);                             \
+  }
+// Input dtype x residual dtype x output dtype (f: float32, b: bf16 bits).
+LOFLAT_LAYER_NORM_VARIANT(RowsFFF, float, float, float)
+LOFLAT_LAYER_NORM_VARIANT(RowsFFB, float, float, uint16_t)
+LOFLAT_LAYER_NORM_VARIANT(RowsFBF, float, uint16_t, float)
+LOFLAT_LAYER_NORM_VARIANT(RowsFBB, float, uint16_t, uint16_t)
+LOFLAT_LAYER_NORM_VARIANT(RowsBFF, uint16_t, float, float)
+LOFLAT_LAYER_NORM_VARIANT(RowsBFB, uint16_t, float, uint16_t)
+LOFLAT_LAYER_NORM_VARIANT(RowsBBF, uint16_t, uint16_t, float)
+LOFLAT_LAYER_NORM_VARIANT(RowsBBB, uint16_t, uint16_t, uint16_t)
+
+using RowsFunction = void (*)(const RowArgs&, int64_t, int64_t, float*, float*);
+
+RowsFunction Select(bool in_bf16, bool res_bf16, bool out_bf16) {
+  static constexpr RowsFunction kTable[8] = {RowsFFF, RowsFFB, RowsFBF, RowsFBB,
+                                             RowsBFF, RowsBFB, RowsBBF, RowsBBB};
+  return kTable[(in_bf16 ? 4 : 0) + (res_bf16 ? 2 : 0) + (out_bf16 ? 1 : 0)];
+}
+
+}  // namespace
+
+torch::Tensor FusedLayerNorm(const torch::Tensor& x_in, const torch::Tensor& weight_in,
+                             const torch::Tensor& bias_in, double eps, torch::ScalarType out_type,
+                             const torch::Tensor& residual_in) {
+  RECORD_FUNCTION("loflat::FusedLayerNorm", std::vector<c10::IValue>({x_in}));
+  if (x_in.dim() < 1 || x_in.size(-1) == 0) Fail("x must be [..., C] with C > 0");
+  if (!x_in.device().is_cpu()) Fail("x must be on the CPU");
+  if (!Supported(x_in.scalar_type()) || !Supported(out_type))
+    Fail("x and the output must be float32 or bf16");
+  const int64_t c = x_in.size(-1);
+  if (weight_in.numel() != c || bias_in.numel() != c) Fail("weight and bias need C values");
+  if (!(eps >= 0.0)) Fail("eps must be >= 0");
+  if (residual_in.defined()) {
+    if (residual_in.sizes() != x_in.sizes()) Fail("residual must have x's shape");
+    if (!Supported(residual_in.scalar_type())) Fail("residual must be float32 or bf16");
+  }
+  const torch::Tensor x = Rows(x_in);
+  const torch::Tensor residual = residual_in.defined() ? Rows(residual_in) : torch::Tensor();
+  const torch::Tensor weight = weight_in.to(torch::kFloat32).contiguous().view({-1});
+  const torch::Tensor bias = bias_in.to(torch::kFloat32).contiguous().view({-1});
+  torch::Tensor out = torch::empty(x_in.sizes(), x_in.options().dtype(out_type));
+  const int64_t rows = x.numel() / c;
+  if (rows == 0) return out;
+
+  const RowArgs args{x.data_ptr(),
+                     RowStride(x),
+                     residual.defined() ? residual.data_ptr() : nullptr,
+                     residual.defined() ? RowStride(residual) : 0,
+                     weight.data_ptr<float>(),
+                     bias.data_ptr<float>(),
+                     static_cast<float>(eps),
+                     out.data_ptr(),
+                     c};
+  const RowsFunction rows_fn =
+      Select(x.scalar_type() == torch::kBFloat16,
+             residual.defined() && residual.scalar_type() == torch::kBFloat16,
+             out_type == torch::kBFloat16);
+  const int64_t grain = std::max<int64_t>(1, 16384 / c);
+  at::parallel_for(0, rows, grain, [&](int64_t begin, int64_t end) {
+    std::vector<float> buf(static_cast<size_t>(2 * c));
+    rows_fn(args, begin, end, buf.data(), buf.data() + c);
+  });
+  return out;
+}
+
+}  // namespace loflat

@@ -64,7 +64,8 @@ struct HomographyEstimate {
   int inliers = 0;
 };
 
-// cv::findHomography with RANSAC at `threshold_px` (reprojection error in image 1).
+// cv::findHomography with RANSAC at `threshold_px` (reprojection error in image 1), confidence
+// 0.99999.
 HomographyEstimate EstimateHomography(const std::vector<PointMatch>& matches,
                                       double threshold_px = 3.0);
 

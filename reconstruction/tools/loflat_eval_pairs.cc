@@ -373,7 +373,9 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
 }
 
 std::vector<Estimator> Estimators(const std::string& which, bool homography) {
-  if (homography) return {{"ransac", "cv::findHomography RANSAC 3 px, confidence 0.99999", PoseEstimator::kOpenCv}};
+  if (homography)
+    return {
+        {"ransac", "cv::findHomography RANSAC 3 px, confidence 0.99999", PoseEstimator::kOpenCv}};
   std::vector<Estimator> estimators;
   if (which != "magsac") {
     estimators.push_back({PoseEstimatorName(PoseEstimator::kOpenCv),

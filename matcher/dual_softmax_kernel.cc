@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "matcher/kernel_multiversion.h"
+#include "matcher/lane_sum.h"
 
 namespace loflat {
 namespace {
@@ -52,18 +53,6 @@ LOFLAT_INLINE float LaneMax(const float* __restrict x, int64_t n) {
   }
   for (int64_t j = whole; j < n; ++j) lanes[0] = lanes[0] > x[j] ? lanes[0] : x[j];
   return *std::max_element(lanes, lanes + kLanes);
-}
-
-LOFLAT_INLINE float LaneSum(const float* __restrict x, int64_t n) {
-  float lanes[kLanes] = {};
-  const int64_t whole = n - n % kLanes;
-  for (int64_t j = 0; j < whole; j += kLanes) {
-    for (int64_t u = 0; u < kLanes; ++u) lanes[u] += x[j + u];
-  }
-  for (int64_t j = whole; j < n; ++j) lanes[0] += x[j];
-  float sum = 0.0f;
-  for (int64_t u = 0; u < kLanes; ++u) sum += lanes[u];
-  return sum;
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 
 #include "matcher/bf16_bits.h"
 #include "matcher/kernel_multiversion.h"
+#include "matcher/lane_sum.h"
 
 namespace loflat {
 namespace {
@@ -54,21 +55,8 @@ LOFLAT_INLINE void Store(const float* __restrict in, int64_t c, T* __restrict ou
   for (int64_t j = 0; j < c; ++j) StoreFromFloat(out, j, in[j]);
 }
 
-// Sums over kLanes independent partial results, which GCC vectorises (one float accumulator is
-// a serial chain of adds without -ffast-math).
+// Partial results as in LaneSum (lane_sum.h), which GCC vectorises.
 constexpr int64_t kLanes = 16;
-
-LOFLAT_INLINE float Sum(const float* __restrict x, int64_t c) {
-  float lanes[kLanes] = {};
-  const int64_t whole = c - c % kLanes;
-  for (int64_t j = 0; j < whole; j += kLanes) {
-    for (int64_t u = 0; u < kLanes; ++u) lanes[u] += x[j + u];
-  }
-  for (int64_t j = whole; j < c; ++j) lanes[0] += x[j];
-  float s = 0.0f;
-  for (int64_t u = 0; u < kLanes; ++u) s += lanes[u];
-  return s;
-}
 
 LOFLAT_INLINE float SquaredDeviations(const float* __restrict x, int64_t c, float mean) {
   float lanes[kLanes] = {};
@@ -109,7 +97,7 @@ LOFLAT_INLINE void NormaliseRowsBody(const RowArgs& a, int64_t begin, int64_t en
   const float inv_c = 1.0f / static_cast<float>(c);
   for (int64_t r = begin; r < end; ++r) {
     Load(static_cast<const In*>(a.x) + r * a.x_stride, c, buf);
-    const float mean = Sum(buf, c) * inv_c;
+    const float mean = LaneSum(buf, c) * inv_c;
     const float inv_std = 1.0f / std::sqrt(SquaredDeviations(buf, c, mean) * inv_c + a.eps);
     for (int64_t j = 0; j < c; ++j) buf[j] = (buf[j] - mean) * inv_std * a.weight[j] + a.bias[j];
     if (a.residual != nullptr) {

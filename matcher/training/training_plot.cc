@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 
 namespace loflat {
 namespace {
@@ -52,7 +53,8 @@ void DrawPanel(cv::Mat& canvas, const cv::Rect& area, const std::string& title,
   double x0 = std::numeric_limits<double>::max(), x1 = -x0, y0 = x0, y1 = -x0;
   for (const auto& c : curves) {
     for (const auto& p : c.points) {
-      x0 = std::min(x0, p.x), x1 = std::max(x1, p.x), y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+      x0 = std::min(x0, p.x), x1 = std::max(x1, p.x), y0 = std::min(y0, p.y),
+      y1 = std::max(y1, p.y);
     }
   }
   cv::putText(canvas, title, {area.x + 4, area.y + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {0, 0, 0}, 1,
@@ -76,9 +78,14 @@ void DrawPanel(cv::Mat& canvas, const cv::Rect& area, const std::string& title,
     const double y = y0 + (y1 - y0) * t / 4, x = x0 + (x1 - x0) * t / 4;
     const cv::Point py = to_px({x0, y}), px = to_px({x, y0});
     cv::line(canvas, py, {py.x + plot.width, py.y}, {225, 225, 225});
-    cv::putText(canvas, Number(y), {area.x + 2, py.y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.35, {0, 0, 0});
-    cv::putText(canvas, Number(x), {px.x - 12, plot.y + plot.height + 14}, cv::FONT_HERSHEY_SIMPLEX,
-                0.35, {0, 0, 0});
+    cv::putText(canvas, Number(y), {area.x + 2, py.y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                {0, 0, 0});
+    // Steps are whole numbers: printed in full and centred, kept inside the canvas.
+    const std::string step = std::to_string(std::lround(x));
+    const int width = cv::getTextSize(step, cv::FONT_HERSHEY_SIMPLEX, 0.35, 1, nullptr).width;
+    const int left = std::min(px.x - width / 2, canvas.cols - width - 2);
+    cv::putText(canvas, step, {left, plot.y + plot.height + 14}, cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                {0, 0, 0});
   }
   cv::putText(canvas, "step", {plot.x + plot.width - 30, plot.y + plot.height + 28},
               cv::FONT_HERSHEY_SIMPLEX, 0.4, {0, 0, 0});
@@ -88,8 +95,8 @@ void DrawPanel(cv::Mat& canvas, const cv::Rect& area, const std::string& title,
       cv::line(canvas, to_px(c.points[i - 1]), to_px(c.points[i]), c.colour, 2, cv::LINE_AA);
     }
     if (c.points.size() == 1) cv::circle(canvas, to_px(c.points[0]), 3, c.colour, cv::FILLED);
-    cv::line(canvas, {plot.x + plot.width - 150, legend_y - 4}, {plot.x + plot.width - 130, legend_y - 4},
-             c.colour, 2);
+    cv::line(canvas, {plot.x + plot.width - 150, legend_y - 4},
+             {plot.x + plot.width - 130, legend_y - 4}, c.colour, 2);
     cv::putText(canvas, c.label, {plot.x + plot.width - 125, legend_y}, cv::FONT_HERSHEY_SIMPLEX,
                 0.4, {0, 0, 0}, 1, cv::LINE_AA);
     legend_y += 16;
@@ -149,11 +156,13 @@ cv::Mat PlotTrainingLog(const TrainingLog& log, const std::string& title) {
             {{"precision @3px", log.Series("val_precision"), {200, 80, 20}},
              {"recall", log.Series("val_recall"), {20, 140, 20}},
              {"F1", log.Series("val_f1"), {40, 40, 40}},
-             {"EPE px (/10)", [&] {
+             {"EPE px (/10)",
+              [&] {
                 auto epe = log.Series("val_epe_px");
                 for (auto& p : epe) p.y /= 10.0;
                 return epe;
-              }(), {30, 30, 220}}});
+              }(),
+              {30, 30, 220}}});
   return canvas;
 }
 

@@ -13,7 +13,8 @@ struct FocalLossOptions {
 };
 
 // Dense focal loss on the dual-softmax confidence conf [B, L, S] against conf_gt (0/1):
-//   pos_w * mean_{gt=1}(-alpha (1-P)^gamma log P w) + neg_w * mean_{gt=0}(-alpha P^gamma log(1-P) w)
+//   pos_w * mean_{gt=1}(-alpha (1-P)^gamma log P w) + neg_w * mean_{gt=0}(-alpha P^gamma log(1-P)
+//   w)
 // with element weights w = mask0 x mask1 (masks [B, L] / [B, S] or undefined), P clamped to
 // [1e-6, 1 - 1e-6]. A class with no element contributes 0.
 torch::Tensor CoarseFocalLoss(const torch::Tensor& conf, const torch::Tensor& conf_gt,

@@ -11,8 +11,10 @@ TEST(CoarseFocalLoss, EqualsHandComputation) {
   const torch::Tensor conf = torch::tensor({{{0.9, 0.05}, {0.2, 0.6}}}, torch::kFloat64);
   const torch::Tensor gt = torch::tensor({{{1.0, 0.0}, {0.0, 1.0}}}, torch::kFloat64);
   const double a = 0.25;
-  const double pos = (-a * std::pow(0.1, 2) * std::log(0.9) - a * std::pow(0.4, 2) * std::log(0.6)) / 2;
-  const double neg = (-a * std::pow(0.05, 2) * std::log(0.95) - a * std::pow(0.2, 2) * std::log(0.8)) / 2;
+  const double pos =
+      (-a * std::pow(0.1, 2) * std::log(0.9) - a * std::pow(0.4, 2) * std::log(0.6)) / 2;
+  const double neg =
+      (-a * std::pow(0.05, 2) * std::log(0.95) - a * std::pow(0.2, 2) * std::log(0.8)) / 2;
   EXPECT_NEAR(CoarseFocalLoss(conf, gt, {}, {}).item<double>(), pos + neg, 1e-12);
   // Masking the second image-0 token keeps it in the count with weight 0.
   const torch::Tensor m0 = torch::tensor({{true, false}}), m1 = torch::tensor({{true, true}});
@@ -22,7 +24,8 @@ TEST(CoarseFocalLoss, EqualsHandComputation) {
   // No positive at all: only the negative term.
   EXPECT_NEAR(CoarseFocalLoss(conf, torch::zeros_like(gt), {}, {}).item<double>(),
               (-a * std::pow(0.9, 2) * std::log(0.1) - a * std::pow(0.05, 2) * std::log(0.95) -
-               a * std::pow(0.2, 2) * std::log(0.8) - a * std::pow(0.6, 2) * std::log(0.4)) / 4,
+               a * std::pow(0.2, 2) * std::log(0.8) - a * std::pow(0.6, 2) * std::log(0.4)) /
+                  4,
               1e-12);
 }
 
@@ -39,9 +42,8 @@ TEST(CoarseFocalLoss, ValueAndGradientEqualBooleanSelection) {
   const torch::Tensor w = (m0.unsqueeze(2) & m1.unsqueeze(1)).to(torch::kFloat64);
   const torch::Tensor pos = gt > 0.5, neg = pos.logical_not();
   const torch::Tensor pp = p.index({pos}), pn = p.index({neg});
-  const torch::Tensor reference =
-      (-0.25 * (1 - pp).pow(2) * pp.log() * w.index({pos})).mean() +
-      (-0.25 * pn.pow(2) * (1 - pn).log() * w.index({neg})).mean();
+  const torch::Tensor reference = (-0.25 * (1 - pp).pow(2) * pp.log() * w.index({pos})).mean() +
+                                  (-0.25 * pn.pow(2) * (1 - pn).log() * w.index({neg})).mean();
   const torch::Tensor reference_grad = torch::autograd::grad({reference}, {conf})[0];
   EXPECT_NEAR(loss.item<double>(), reference.item<double>(), 1e-12);
   EXPECT_LT((grad - reference_grad).abs().max().item<double>(), 1e-12);
@@ -49,8 +51,8 @@ TEST(CoarseFocalLoss, ValueAndGradientEqualBooleanSelection) {
 }
 
 TEST(FineLoss, InverseStdWeightedL2OverTargetsInsideTheWindow) {
-  const torch::Tensor expec = torch::tensor({{0.1, 0.2, 0.5}, {0.0, 0.0, 1.0}, {0.3, 0.3, 0.25}},
-                                            torch::kFloat64);
+  const torch::Tensor expec =
+      torch::tensor({{0.1, 0.2, 0.5}, {0.0, 0.0, 1.0}, {0.3, 0.3, 0.25}}, torch::kFloat64);
   const torch::Tensor target = torch::tensor({{0.2, 0.0}, {1.5, 0.0}, {0.3, 0.1}}, torch::kFloat64);
   // Weights 1/std normalised by their mean over all three: (2, 1, 4) / (7/3).
   const double mean_inv = 7.0 / 3.0;

@@ -59,7 +59,7 @@ CoarseSupervision BuildCoarseSupervision(const std::vector<const PairGeometry*>&
   for (int64_t b = 0; b < batch; ++b) {
     const torch::Tensor warped0 = geometry[b]->Warp0To1(points0);
     sup.warped0[b].copy_(warped0);
-    const torch::Tensor nn1 = NearestCell(warped0, grid1, stride);                   // [L]
+    const torch::Tensor nn1 = NearestCell(warped0, grid1, stride);                         // [L]
     const torch::Tensor nn0 = NearestCell(geometry[b]->Warp1To0(points1), grid0, stride);  // [S]
     const torch::Tensor i = torch::nonzero(nn1 >= 0).view({-1});
     const torch::Tensor j = nn1.index({i});

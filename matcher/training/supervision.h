@@ -3,8 +3,8 @@
 // in the normalised window frame.
 #pragma once
 
-#include <opencv2/core.hpp>
 #include <torch/torch.h>
+#include <opencv2/core.hpp>
 
 #include "matcher/attention.h"
 #include "matcher/coarse_matching.h"

@@ -10,7 +10,9 @@ namespace {
 const cv::Size kSize(80, 64);  // grid 8 x 10 at stride 8
 const GridSize kGrid{8, 10};
 
-cv::Matx33d Translation(double tx, double ty) { return {1, 0, tx, 0, 1, ty, 0, 0, 1}; }
+cv::Matx33d Translation(double tx, double ty) {
+  return {1, 0, tx, 0, 1, ty, 0, 0, 1};
+}
 
 TEST(CoarseSupervision, IdentityMatchesEveryCellToItself) {
   const HomographyGeometry g(cv::Matx33d::eye(), kSize, kSize);
@@ -54,7 +56,8 @@ TEST(CoarseSupervision, MutualCheckUnderScaleChange) {
 }
 
 TEST(HomographyPoints, OutsideAndBehindTheCameraAreNaN) {
-  const torch::Tensor p = torch::tensor({{10.0, 10.0}, {79.4, 63.4}, {79.6, 10.0}}, torch::kFloat64);
+  const torch::Tensor p =
+      torch::tensor({{10.0, 10.0}, {79.4, 63.4}, {79.6, 10.0}}, torch::kFloat64);
   const torch::Tensor out = ApplyHomographyToPoints(cv::Matx33d::eye(), p, kSize);
   EXPECT_TRUE(torch::isfinite(out[0]).all().item<bool>());
   EXPECT_TRUE(torch::isfinite(out[1]).all().item<bool>());

@@ -88,8 +88,9 @@ TEST(Trainer, ResumedRunEqualsUninterruptedRun) {
   ASSERT_EQ(a.size(), b.size());
   double max_diff = 0;
   for (const auto& [name, t] : a) {
-    max_diff = std::max(max_diff, (t.to(torch::kFloat64) - b.at(name).to(torch::kFloat64))
-                                      .abs().max().item<double>());
+    max_diff = std::max(
+        max_diff,
+        (t.to(torch::kFloat64) - b.at(name).to(torch::kFloat64)).abs().max().item<double>());
   }
   EXPECT_LT(max_diff, 1e-6);
   // Training moved the weights away from the initialisation.

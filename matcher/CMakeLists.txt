@@ -1,10 +1,12 @@
 # matcher/: the LoFLAT network, its weights, preprocessing and inference.
 add_library(loflat_matcher
+  add_relu_kernel.cc
   attention.cc
   bf16_conversion.cc
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
+  depthwise_conv_kernel.cc
   dual_softmax_kernel.cc
   encoder_layer.cc
   feature_transformer.cc
@@ -61,11 +63,13 @@ endforeach()
 
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_matcher_tests
+    add_relu_kernel_test.cc
     attention_test.cc
     bf16_conversion_test.cc
-    coarse_matching_test.cc
     coarse_matching_streamed_test.cc
+    coarse_matching_test.cc
     cpu_allocator_test.cc
+    depthwise_conv_kernel_test.cc
     dual_softmax_kernel_test.cc
     fine_matching_test.cc
     image_preprocess_test.cc

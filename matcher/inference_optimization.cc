@@ -7,7 +7,9 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "matcher/add_relu_kernel.h"
 #include "matcher/bf16_conversion.h"
+#include "matcher/depthwise_conv_kernel.h"
 #include "matcher/fine_matching.h"
 #include "matcher/layer_norm_kernel.h"
 #include "matcher/linear_attention_kernel.h"
@@ -304,6 +306,10 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
   // head-shared kernel repeated over heads acts on all C channels at once.
+  if (kv_grid == q_grid) {
+    DepthwiseConvAddInPlace(out, v, kv_grid.height, kv_grid.width, layer.dwc_w, layer.dwc_b);
+    return out;
+  }
   const torch::Tensor image =
       v.contiguous().view({b, kv_grid.height, kv_grid.width, c}).permute({0, 3, 1, 2});
   torch::Tensor dw = torch::conv2d(image, layer.dwc_w, layer.dwc_b, {1, 1},
@@ -345,7 +351,8 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
   const torch::Tensor message =
       FusedLayerNorm(ProductInWeightType(attended, layer.w_merge), layer.norm1_w, layer.norm1_b,
                      layer.norm1_eps, dtype_);
-  const torch::Tensor hidden = ProductInWeightType(message, layer.w_mlp_m).add_(hx).relu_();
+  torch::Tensor hidden = ProductInWeightType(message, layer.w_mlp_m);
+  AddReluInPlace(hidden, hx);
   return FusedLayerNorm(ProductInWeightType(hidden, layer.w_mlp2), layer.norm2_w, layer.norm2_b,
                         layer.norm2_eps, x.scalar_type(), /*residual=*/x);
 }

@@ -13,6 +13,7 @@
 #include "matcher/bf16_bits.h"
 #include "matcher/kernel_multiversion.h"
 #include "matcher/lane_sum.h"
+#include "matcher/row_layout.h"
 
 namespace loflat {
 namespace {
@@ -23,22 +24,6 @@ namespace {
 
 bool Supported(torch::ScalarType t) {
   return t == torch::kFloat32 || t == torch::kBFloat16;
-}
-
-int64_t RowStride(const torch::Tensor& rows) {
-  return rows.dim() >= 2 ? rows.stride(-2) : rows.size(-1);
-}
-
-// Whether the rows of a [..., C] tensor sit at multiples of one row stride (narrowed views of
-// a product's output do); otherwise the tensor is copied to contiguous first.
-bool UniformRows(const torch::Tensor& t) {
-  if (t.stride(-1) != 1) return false;
-  int64_t expected = RowStride(t);
-  for (int64_t d = t.dim() - 3; d >= 0; --d) {
-    expected *= t.size(d + 1);
-    if (t.size(d) > 1 && t.stride(d) != expected) return false;
-  }
-  return true;
 }
 
 torch::Tensor Rows(const torch::Tensor& t) {

@@ -6,7 +6,6 @@ add_library(loflat_matcher
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
-  depthwise_conv_kernel.cc
   dual_softmax_kernel.cc
   encoder_layer.cc
   feature_transformer.cc
@@ -69,7 +68,6 @@ if(LOFLAT_BUILD_TESTS)
     coarse_matching_streamed_test.cc
     coarse_matching_test.cc
     cpu_allocator_test.cc
-    depthwise_conv_kernel_test.cc
     dual_softmax_kernel_test.cc
     fine_matching_test.cc
     image_preprocess_test.cc

@@ -9,7 +9,6 @@
 
 #include "matcher/add_relu_kernel.h"
 #include "matcher/bf16_conversion.h"
-#include "matcher/depthwise_conv_kernel.h"
 #include "matcher/fine_matching.h"
 #include "matcher/layer_norm_kernel.h"
 #include "matcher/linear_attention_kernel.h"
@@ -306,10 +305,6 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
   // head-shared kernel repeated over heads acts on all C channels at once.
-  if (kv_grid == q_grid) {
-    DepthwiseConvAddInPlace(out, v, kv_grid.height, kv_grid.width, layer.dwc_w, layer.dwc_b);
-    return out;
-  }
   const torch::Tensor image =
       v.contiguous().view({b, kv_grid.height, kv_grid.width, c}).permute({0, 3, 1, 2});
   torch::Tensor dw = torch::conv2d(image, layer.dwc_w, layer.dwc_b, {1, 1},

@@ -81,6 +81,31 @@ TEST(StreamedCoarseMatching, PlantedMatchesWithPaddingMasks) {
   ExpectSameMatches(f0, f1, {}, {}, g, g, c, 20);
 }
 
+TEST(StreamedCoarseMatching, AWeakPairFarBelowTheStrongSimilaritiesStillMatches) {
+  // Tokens 1.. are strongly aligned (similarities about 105), the pair (0, 0) only weakly
+  // (12.5) and anti-aligned with all the others (-16): every entry of column 0 lies more than 87
+  // below the strongest entries, which the one-exponential column sums cannot resolve; the
+  // exact recomputation of that column must keep the pair's confidence (about 1).
+  const GridSize g{4, 4};
+  torch::Tensor f0 = torch::zeros({1, g.tokens(), 4}), f1 = torch::zeros({1, g.tokens(), 4});
+  for (int64_t t = 1; t < g.tokens(); ++t) {
+    f0[0][t][0] = 6.5 + 0.01 * t;
+    f1[0][t][0] = 6.5 + 0.013 * t;
+  }
+  for (auto* f : {&f0, &f1}) {
+    (*f)[0][0][0] = -1.0;
+    (*f)[0][0][1] = 2.0;
+  }
+  CoarseMatchingConfig c;
+  c.temperature = 0.1;
+  c.threshold = 0.5;
+  c.border_rm = 0;
+  ExpectSameMatches(f0, f1, {}, {}, g, g, c, 1);
+  const auto matches = MatchMap(StreamedCoarseMatches(f0, f1, {}, {}, g, g, c));
+  ASSERT_EQ(matches.count({0, 0, 0}), 1u);
+  EXPECT_GT(matches.at({0, 0, 0}), 0.99f);
+}
+
 TEST(StreamedCoarseMatching, NoMatchesGivesEmptyTensors) {
   const GridSize g{5, 5};
   const torch::Tensor f = torch::zeros({1, g.tokens(), 4});

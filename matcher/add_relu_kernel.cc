@@ -35,8 +35,8 @@ LOFLAT_MULTIVERSION void AddReluRows(uint16_t* x, const uint16_t* y, int64_t y_s
     uint16_t* xr = x + r * c;
     const uint16_t* yr = y + r * y_stride;
     for (int64_t j = 0; j < c; ++j) {
-      // Rounded first, then clamped: the same bits as add_ followed by relu_ (rounding keeps
-      // the sign, and -0 becomes +0 as relu_ makes it).
+      // Rounded first, then clamped, as add_ followed by relu_ (rounding keeps the sign);
+      // negative sums and -0 become +0.
       const uint16_t sum = FloatToBf16Bits(Bf16BitsToFloat(xr[j]) + Bf16BitsToFloat(yr[j]));
       xr[j] = (sum & 0x8000u) ? uint16_t{0} : sum;
     }

@@ -271,37 +271,26 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
         {torch::full({b}, 1.0 / length), torch::ones({b}), length, LinearAttentionImpl::kEps},
         dtype_);
   }
-  torch::Tensor q, k;
   // v feeds both the attention sums and the depth-wise branch: widened once (a bf16 product's
   // slice comes out as contiguous float32 rows).
   const torch::Tensor v = ToFloat32(ApplyMask(v_in, kv_mask));
-  torch::Tensor kv_scale, k_scale;  // [B, 1, 1, 1] or scalars
-  double out_scale = 1.0;
-  // The feature maps read the product's bf16 or float32 slices and return float32.
-  if (focused) {
-    const double p = config_.focusing_factor;
-    constexpr double kKernelEps = FocusedLinearAttentionImpl::kKernelEps;
-    q = FusedFocusedFeatureMap(q_in, layer.kernel_scale, p, kKernelEps, q_mask);
-    k = FusedFocusedFeatureMap(k_in, layer.kernel_scale, p, kKernelEps, kv_mask);
-    const torch::Tensor count =
-        kv_mask.defined() ? kv_mask.sum(1).clamp_min(1).to(torch::kFloat32).view({-1, 1, 1, 1})
-                          : torch::full({b, 1, 1, 1}, static_cast<double>(s));
-    kv_scale = k_scale = 1.0 / count;
-  } else {
-    q = FusedEluFeatureMap(q_in, q_mask);
-    k = FusedEluFeatureMap(k_in, kv_mask);
-    kv_scale = torch::full({1, 1, 1, 1}, 1.0 / static_cast<double>(s));
-    k_scale = torch::ones({1, 1, 1, 1});
-    out_scale = static_cast<double>(s);
-  }
-  // Per head, fused (no [B, h, dh, dh] products through bmm, see linear_attention_kernel.h).
   LinearAttentionScales scales;
-  scales.kv_scale = kv_scale.expand({b, 1, 1, 1}).reshape({b});
-  scales.k_scale = k_scale.expand({b, 1, 1, 1}).reshape({b});
-  scales.out_scale = out_scale;
   scales.eps = FocusedLinearAttentionImpl::kEps;
-  torch::Tensor out = FusedLinearAttention(q, k, v, h, scales);  // float32
-  if (!focused) return out;
+  if (!focused) {
+    // LoFTR's attention with masks (the loftr preset's coarse level on padded pairs).
+    scales.kv_scale = torch::full({b}, 1.0 / static_cast<double>(s));
+    scales.k_scale = torch::ones({b});
+    scales.out_scale = static_cast<double>(s);
+    return FusedLinearAttention(FusedEluFeatureMap(q_in, q_mask), FusedEluFeatureMap(k_in, kv_mask),
+                                v, h, scales);
+  }
+  // Means over the valid keys.
+  scales.kv_scale = kv_mask.defined() ? 1.0 / kv_mask.sum(1).clamp_min(1).to(torch::kFloat32)
+                                      : torch::full({b}, 1.0 / static_cast<double>(s));
+  scales.k_scale = scales.kv_scale;
+  const FocusedFeatureMap map{layer.kernel_scale, config_.focusing_factor,
+                              FocusedLinearAttentionImpl::kKernelEps};
+  torch::Tensor out = FusedFocusedLinearAttention(q_in, k_in, v, h, map, q_mask, kv_mask, scales);
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
   // head-shared kernel repeated over heads acts on all C channels at once.
@@ -352,11 +341,25 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
                         layer.norm2_eps, x.scalar_type(), /*residual=*/x);
 }
 
+size_t FastTransformer::LeadingSelfLayers() const {
+  size_t n = 0;
+  while (n < config_.layers.size() && config_.layers[n] == LayerType::kSelf) ++n;
+  return n;
+}
+
+torch::Tensor FastTransformer::ForwardLeadingSelf(torch::Tensor x, GridSize grid) const {
+  torch::NoGradGuard no_grad;
+  for (size_t i = 0; i < LeadingSelfLayers(); ++i) {
+    x = LayerForward(*layers_[i], x, x, {}, {}, grid, grid, true);
+  }
+  return x;
+}
+
 std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f0, torch::Tensor f1,
                                                                  torch::Tensor mask0,
                                                                  torch::Tensor mask1,
-                                                                 GridSize grid0,
-                                                                 GridSize grid1) const {
+                                                                 GridSize grid0, GridSize grid1,
+                                                                 size_t first) const {
   torch::NoGradGuard no_grad;
   mask0 = DropTrivialMask(mask0);
   mask1 = DropTrivialMask(mask1);
@@ -364,7 +367,7 @@ std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f
   const bool batch_self =
       grid0 == grid1 && f0.size(0) == f1.size(0) && mask0.defined() == mask1.defined();
   const torch::Tensor mask01 = batch_self && mask0.defined() ? torch::cat({mask0, mask1}) : mask0;
-  for (size_t i = 0; i < layers_.size(); ++i) {
+  for (size_t i = first; i < layers_.size(); ++i) {
     const Layer& layer = *layers_[i];
     if (config_.layers[i] == LayerType::kSelf) {
       if (batch_self) {
@@ -465,17 +468,39 @@ BackboneFeatures InferenceModel::ExtractFeatures(const torch::Tensor& image) con
   return backbone_->Forward(image);
 }
 
+torch::Tensor InferenceModel::TokensOf(const torch::Tensor& coarse_map) const {
+  return AddPositionEncoding(coarse_map, config_.position_encoding)
+      .flatten(2)
+      .transpose(1, 2)
+      .contiguous();
+}
+
+torch::Tensor InferenceModel::ImageTokens(const torch::Tensor& coarse_map) const {
+  torch::NoGradGuard no_grad;
+  return coarse_->ForwardLeadingSelf(TokensOf(coarse_map),
+                                     {coarse_map.size(2), coarse_map.size(3)});
+}
+
+CoarseTokens InferenceModel::TransformImageTokens(const torch::Tensor& tokens0,
+                                                  const torch::Tensor& tokens1, GridSize grid0,
+                                                  GridSize grid1) const {
+  if (tokens0.dim() != 3 || tokens0.size(1) != grid0.tokens() || tokens1.dim() != 3 ||
+      tokens1.size(1) != grid1.tokens()) {
+    throw std::invalid_argument("TransformImageTokens: tokens [B, N, C] must match their grids");
+  }
+  CoarseTokens t;
+  t.grid0 = grid0;
+  t.grid1 = grid1;
+  std::tie(t.f0, t.f1) =
+      coarse_->Forward(tokens0, tokens1, {}, {}, grid0, grid1, coarse_->LeadingSelfLayers());
+  return t;
+}
+
 CoarseTokens InferenceModel::TransformCoarse(const torch::Tensor& coarse0,
                                              const torch::Tensor& coarse1,
                                              const torch::Tensor& mask0,
                                              const torch::Tensor& mask1) const {
   torch::NoGradGuard no_grad;
-  const auto tokens = [&](const torch::Tensor& map) {
-    return AddPositionEncoding(map, config_.position_encoding)
-        .flatten(2)
-        .transpose(1, 2)
-        .contiguous();
-  };
   const auto flat_mask = [](const torch::Tensor& m) {
     return m.defined() ? m.flatten(1).to(torch::kBool) : torch::Tensor();
   };
@@ -485,7 +510,7 @@ CoarseTokens InferenceModel::TransformCoarse(const torch::Tensor& coarse0,
   t.mask0 = flat_mask(mask0);
   t.mask1 = flat_mask(mask1);
   std::tie(t.f0, t.f1) =
-      coarse_->Forward(tokens(coarse0), tokens(coarse1), t.mask0, t.mask1, t.grid0, t.grid1);
+      coarse_->Forward(TokensOf(coarse0), TokensOf(coarse1), t.mask0, t.mask1, t.grid0, t.grid1);
   return t;
 }
 
@@ -539,6 +564,19 @@ MatchOutput InferenceModel::MatchFeatures(const BackboneFeatures& feats0,
                                           const torch::Tensor& mask1) const {
   torch::NoGradGuard no_grad;
   const CoarseTokens tokens = TransformCoarse(feats0.coarse, feats1.coarse, mask0, mask1);
+  MatchOutput out;
+  RefineFine(feats0.fine, feats1.fine, tokens, MatchCoarse(tokens), out);
+  return out;
+}
+
+MatchOutput InferenceModel::MatchImageTokens(const BackboneFeatures& feats0,
+                                             const BackboneFeatures& feats1,
+                                             const torch::Tensor& tokens0,
+                                             const torch::Tensor& tokens1) const {
+  torch::NoGradGuard no_grad;
+  const CoarseTokens tokens =
+      TransformImageTokens(tokens0, tokens1, {feats0.coarse.size(2), feats0.coarse.size(3)},
+                           {feats1.coarse.size(2), feats1.coarse.size(3)});
   MatchOutput out;
   RefineFine(feats0.fine, feats1.fine, tokens, MatchCoarse(tokens), out);
   return out;

@@ -87,9 +87,15 @@ class FastTransformer {
  public:
   FastTransformer(torch::nn::Module& transformer, const TransformerConfig& config,
                   torch::ScalarType dtype);
+  // From layer `first` on: the layers before it have already been applied to f0 and f1.
   std::pair<torch::Tensor, torch::Tensor> Forward(torch::Tensor f0, torch::Tensor f1,
                                                   torch::Tensor mask0, torch::Tensor mask1,
-                                                  GridSize grid0, GridSize grid1) const;
+                                                  GridSize grid0, GridSize grid1,
+                                                  size_t first = 0) const;
+  // The self layers before the first cross layer: they see one image only.
+  size_t LeadingSelfLayers() const;
+  // x [B, N, C], unmasked tokens of one image each, through the leading self layers.
+  torch::Tensor ForwardLeadingSelf(torch::Tensor x, GridSize grid) const;
 
  private:
   struct Layer;
@@ -119,13 +125,26 @@ class InferenceModel {
   CoarseTokens TransformCoarse(const torch::Tensor& coarse0, const torch::Tensor& coarse1,
                                const torch::Tensor& mask0, const torch::Tensor& mask1) const;
   CoarseMatches MatchCoarse(const CoarseTokens& tokens) const;  // streamed dual softmax
+
+  // For SfM, where an image takes part in many pairs: its coarse tokens through the position
+  // encoding and the coarse transformer's leading self layers, which depend on this image alone
+  // (one of loflat's eight layers), [1, N, C] float32. The pair's transformer then continues
+  // from them: the same result as TransformCoarse for images that the pair leaves unpadded.
+  torch::Tensor ImageTokens(const torch::Tensor& coarse_map) const;
+  CoarseTokens TransformImageTokens(const torch::Tensor& tokens0, const torch::Tensor& tokens1,
+                                    GridSize grid0, GridSize grid1) const;
+
   void RefineFine(const torch::Tensor& fine0, const torch::Tensor& fine1,
                   const CoarseTokens& tokens, const CoarseMatches& matches, MatchOutput& out) const;
   // All stages; out.conf_matrix is left undefined (never materialised).
   MatchOutput MatchFeatures(const BackboneFeatures& feats0, const BackboneFeatures& feats1,
                             const torch::Tensor& mask0, const torch::Tensor& mask1) const;
+  // The same from two unpadded images' ImageTokens.
+  MatchOutput MatchImageTokens(const BackboneFeatures& feats0, const BackboneFeatures& feats1,
+                               const torch::Tensor& tokens0, const torch::Tensor& tokens1) const;
 
  private:
+  torch::Tensor TokensOf(const torch::Tensor& coarse_map) const;  // position encoding, rows
   torch::Tensor FuseWindows(const torch::Tensor& windows, const torch::Tensor& coarse) const;
 
   ModelConfig config_;

@@ -689,27 +689,147 @@ torch::Tensor MapTokens(const torch::Tensor& x_in, const torch::Tensor& mask_in,
 
 }  // namespace
 
-torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x_in, const torch::Tensor& scale_in,
-                                     double p, double kernel_eps, const torch::Tensor& mask_in) {
-  RECORD_FUNCTION("loflat::FusedFocusedFeatureMap", std::vector<c10::IValue>({x_in}));
-  const std::string name = "FusedFocusedFeatureMap: ";
-  if (x_in.dim() == 3 && scale_in.numel() != x_in.size(2))
-    Fail(name + "scale needs one value per channel");
-  if (p < 1.0) Fail(name + "p must be >= 1");
-  const torch::Tensor inv_scale = (1.0 / scale_in.to(torch::kFloat32)).contiguous().view({-1});
-  const float* is = inv_scale.data_ptr<float>();
-  const int64_t c = x_in.dim() == 3 ? x_in.size(2) : 0;
-  const auto keps = static_cast<float>(kernel_eps);
-  const auto pf = static_cast<float>(p);
-  return MapTokens(x_in, mask_in, name,
-                   [&](const auto* x, float* out) { FocusedToken(x, is, c, keps, pf, out); });
-}
-
 torch::Tensor FusedEluFeatureMap(const torch::Tensor& x_in, const torch::Tensor& mask_in) {
   RECORD_FUNCTION("loflat::FusedEluFeatureMap", std::vector<c10::IValue>({x_in}));
   const int64_t c = x_in.dim() == 3 ? x_in.size(2) : 0;
   return MapTokens(x_in, mask_in,
                    "FusedEluFeatureMap: ", [&](const auto* x, float* out) { EluToken(x, c, out); });
+}
+
+namespace {
+
+// A [B, N] bool mask as contiguous bytes (null when undefined), checked against x [B, N, C].
+torch::Tensor TokenMask(const torch::Tensor& mask, const torch::Tensor& x,
+                        const std::string& what) {
+  if (!mask.defined()) return {};
+  if (mask.dim() != 2 || mask.size(0) != x.size(0) || mask.size(1) != x.size(1))
+    Fail("FusedFocusedLinearAttention: " + what + " must be [B, N] for its [B, N, C] input");
+  return mask.to(torch::kBool).contiguous();
+}
+
+// phi_p of `count` consecutive tokens of one batch element into dense rows of c floats; tokens
+// the mask marks invalid come out zero.
+template <typename T>
+void MapBlock(const T* x, int64_t row_stride, const bool* valid, int64_t count, int64_t c,
+              const float* inv_scale, float kernel_eps, float p, float* out) {
+  for (int64_t r = 0; r < count; ++r) {
+    float* row = out + r * c;
+    if (valid != nullptr && !valid[r]) {
+      std::fill(row, row + c, 0.0f);
+    } else {
+      FocusedToken(x + r * row_stride, inv_scale, c, kernel_eps, p, row);
+    }
+  }
+}
+
+}  // namespace
+
+torch::Tensor FusedFocusedLinearAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
+                                          const torch::Tensor& v_in, int64_t heads,
+                                          const FocusedFeatureMap& map,
+                                          const torch::Tensor& q_mask_in,
+                                          const torch::Tensor& kv_mask_in,
+                                          const LinearAttentionScales& scales) {
+  RECORD_FUNCTION("loflat::FusedFocusedLinearAttention", std::vector<c10::IValue>({q_in, k_in}));
+  CheckShapes(q_in, k_in, v_in, heads, scales);
+  const std::string name = "FusedFocusedLinearAttention: ";
+  if (map.scale.numel() != q_in.size(2)) Fail(name + "scale needs one value per channel");
+  if (map.p < 1.0) Fail(name + "p must be >= 1");
+  const torch::Tensor q = ReadableRows(q_in), k = ReadableRows(k_in), v = Float32Rows(v_in);
+  const torch::Tensor q_mask = TokenMask(q_mask_in, q, "q_mask");
+  const torch::Tensor kv_mask = TokenMask(kv_mask_in, k, "kv_mask");
+  const torch::Tensor inv_scale = (1.0 / map.scale.to(torch::kFloat32)).contiguous().view({-1});
+  const torch::Tensor kv_scale = scales.kv_scale.to(torch::kFloat32).contiguous().view({-1});
+  const torch::Tensor k_scale = scales.k_scale.to(torch::kFloat32).contiguous().view({-1});
+  const int64_t batch = q.size(0), l = q.size(1), s = k.size(1), c = q.size(2);
+  const int64_t dh = c / heads;
+  // Every row is written below (an invalid query's zero features give a zero row).
+  torch::Tensor out = torch::empty(
+      {batch, l, c},
+      q_in.options().dtype(torch::kFloat32).memory_format(at::MemoryFormat::Contiguous));
+  if (out.numel() == 0) return out;
+  const RowView qv = ViewRows(q), kv_rows = ViewRows(k);
+  const float* vp = v.data_ptr<float>();
+  const int64_t vb_stride = v.stride(0), vt_stride = v.stride(1);
+  const bool* qm = q_mask.defined() ? q_mask.data_ptr<bool>() : nullptr;
+  const bool* km = kv_mask.defined() ? kv_mask.data_ptr<bool>() : nullptr;
+  const float* is = inv_scale.data_ptr<float>();
+  const auto keps = static_cast<float>(map.kernel_eps);
+  const auto pf = static_cast<float>(map.p);
+  // Runs MapBlock on rows [t, t + count) of batch element b of x, whichever its dtype.
+  const auto map_rows = [&](const RowView& x, const bool* mask, int64_t n, int64_t b, int64_t t,
+                            int64_t count, float* dst) {
+    const bool* valid = mask != nullptr ? mask + b * n + t : nullptr;
+    const int64_t at = b * x.batch_stride + t * x.row_stride;
+    if (x.bf16) {
+      MapBlock(static_cast<const uint16_t*>(x.data) + at, x.row_stride, valid, count, c, is, keps,
+               pf, dst);
+    } else {
+      MapBlock(static_cast<const float*>(x.data) + at, x.row_stride, valid, count, c, is, keps, pf,
+               dst);
+    }
+  };
+
+  // K V and the key sums of every (batch element, head): per-chunk partial sums over the keys
+  // (one chunk per thread), then added up. A chunk's sums for all heads (C * (dh + 1) floats per
+  // batch element) stay in L1/L2 while the keys stream through once.
+  const int64_t per_head = dh * dh + dh, per_batch = heads * per_head;
+  const int64_t chunks =
+      std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), batch * s / (4 * kTokenBlock)));
+  std::vector<float> partial(static_cast<size_t>(chunks * batch * per_batch), 0.0f);
+  at::parallel_for(0, chunks, 1, [&](int64_t chunk_begin, int64_t chunk_end) {
+    std::vector<float> phi(static_cast<size_t>(kTokenBlock * c));
+    for (int64_t chunk = chunk_begin; chunk < chunk_end; ++chunk) {
+      float* sums = partial.data() + chunk * batch * per_batch;
+      const int64_t first = chunk * batch * s / chunks, last = (chunk + 1) * batch * s / chunks;
+      for (int64_t token = first; token < last;) {
+        const int64_t b = token / s, t = token % s;
+        const int64_t count = std::min({kTokenBlock, last - token, s - t});
+        map_rows(kv_rows, km, s, b, t, count, phi.data());
+        const float* vt = vp + b * vb_stride + t * vt_stride;
+        for (int64_t h = 0; h < heads; ++h) {
+          float* kv = sums + b * per_batch + h * per_head;
+          AccumulateKv(phi.data() + h * dh, c, vt + h * dh, vt_stride, count, dh, kv, kv + dh * dh);
+        }
+        token += count;
+      }
+    }
+  });
+  std::vector<float> totals(static_cast<size_t>(batch * per_batch), 0.0f);
+  for (int64_t chunk = 0; chunk < chunks; ++chunk) {
+    const float* sums = partial.data() + chunk * batch * per_batch;
+    for (size_t i = 0; i < totals.size(); ++i) totals[i] += sums[i];
+  }
+  const float* kvs = kv_scale.data_ptr<float>();
+  const float* kss = k_scale.data_ptr<float>();
+  for (int64_t b = 0; b < batch; ++b) {
+    for (int64_t h = 0; h < heads; ++h) {
+      float* kv = totals.data() + b * per_batch + h * per_head;
+      for (int64_t i = 0; i < dh * dh; ++i) kv[i] *= kvs[b];
+      for (int64_t i = dh * dh; i < per_head; ++i) kv[i] *= kss[b];
+    }
+  }
+
+  // The queries, a block of tokens at a time through the map and every head's K V.
+  float* op = out.data_ptr<float>();
+  const auto out_scale = static_cast<float>(scales.out_scale);
+  const auto eps = static_cast<float>(scales.eps);
+  const int64_t grain = std::max<int64_t>(kTokenBlock, 16384 / std::max<int64_t>(1, c));
+  at::parallel_for(0, batch * l, grain, [&](int64_t begin, int64_t end) {
+    std::vector<float> phi(static_cast<size_t>(kTokenBlock * c)), num(static_cast<size_t>(dh));
+    for (int64_t token = begin; token < end;) {
+      const int64_t b = token / l, t = token % l;
+      const int64_t count = std::min({kTokenBlock, end - token, l - t});
+      map_rows(qv, qm, l, b, t, count, phi.data());
+      for (int64_t h = 0; h < heads; ++h) {
+        const float* kv = totals.data() + b * per_batch + h * per_head;
+        ApplyKv(phi.data() + h * dh, c, count, dh, kv, kv + dh * dh, out_scale, eps,
+                op + token * c + h * dh, c, num.data());
+      }
+      token += count;
+    }
+  });
+  return out;
 }
 
 }  // namespace loflat

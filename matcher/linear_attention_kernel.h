@@ -7,7 +7,8 @@
 // products LibTorch's CPU bmm loops over 8000 tiny gemms (measured 1.6 s of a 2.6 s fine stage,
 // mostly dispatch) while the whole computation is a few hundred MFLOP.
 //
-// FusedFocusedFeatureMap: phi_p of focused linear attention in one pass per token,
+// FusedFocusedLinearAttention: the attention of phi_p(q) and phi_p(k), with phi_p of focused
+// linear attention computed per token as it is read,
 //   y = (relu(x) + kernel_eps) / scale,  phi = ||y|| / ||y^p|| * y^p,
 // instead of ten element-wise passes over [B, N, C] (the coarse transformer is memory-bound on
 // these at 2 cores). Computed as (y / max y)^p like the trainable model, which avoids overflow.
@@ -65,13 +66,27 @@ torch::Tensor LinearAttentionWithGrad(const torch::Tensor& q, const torch::Tenso
                                       const torch::Tensor& v, int64_t heads,
                                       const LinearAttentionScales& scales);
 
-// x [B, N, C], scale [C] (or any shape with C elements; positive), p >= 1; mask [B, N] bool
+// elu(x) + 1 of x [B, N, C] float32 or bf16 (other dtypes are converted); mask [B, N] bool
 // (true = valid) or undefined: invalid tokens come out zero. Returns contiguous float32.
-// The feature maps read float32 or bf16 x without a copy (other dtypes are converted).
-torch::Tensor FusedFocusedFeatureMap(const torch::Tensor& x, const torch::Tensor& scale, double p,
-                                     double kernel_eps, const torch::Tensor& mask = {});
-
-// elu(x) + 1 of x [B, N, C]; mask as above. Returns contiguous float32.
 torch::Tensor FusedEluFeatureMap(const torch::Tensor& x, const torch::Tensor& mask = {});
+
+// FusedLinearAttention(phi_p(q), phi_p(k), v) without materialising the feature maps (the coarse
+// transformer's focused attention): q [B, L, C] and k [B, S, C] float32 or bf16 rows (slices of
+// a fused product included) go through phi_p (above) a few tokens at a time in L1, into
+// per-thread K V sums over all heads, then the queries the same way into the output. Separate
+// feature maps wrote q and k in float32 and read them back: loflat-s at 640x480 (2 threads,
+// bf16, profiled) spent 15 + 23 ms in maps and attention, the fused kernel 23 ms in all. v [B, S,
+// C] float32; masks [B, L] / [B, S] bool or undefined (invalid tokens contribute nothing and come
+// out zero). Returns contiguous float32 [B, L, C].
+struct FocusedFeatureMap {
+  torch::Tensor scale;  // [C] (any shape with C elements), positive
+  double p = 3.0;       // >= 1
+  double kernel_eps = 1e-6;
+};
+torch::Tensor FusedFocusedLinearAttention(const torch::Tensor& q, const torch::Tensor& k,
+                                          const torch::Tensor& v, int64_t heads,
+                                          const FocusedFeatureMap& map, const torch::Tensor& q_mask,
+                                          const torch::Tensor& kv_mask,
+                                          const LinearAttentionScales& scales);
 
 }  // namespace loflat

@@ -160,58 +160,6 @@ torch::Tensor ReferenceFeatureMap(const torch::Tensor& x, const torch::Tensor& s
   return mask.defined() ? y * mask.unsqueeze(-1).to(torch::kFloat64) : y;
 }
 
-TEST(FusedFocusedFeatureMapTest, EqualsTheTrainableFeatureMap) {
-  torch::manual_seed(8);
-  const auto x = torch::randn({3, 50, 64});
-  const auto scale = torch::rand({64}) + 0.3;
-  const auto mask = torch::rand({3, 50}) > 0.3;
-  for (const double p : {3.0, 2.0, 2.5, 1.0}) {
-    for (const bool masked : {false, true}) {
-      const torch::Tensor m = masked ? mask : torch::Tensor();
-      const auto out =
-          FusedFocusedFeatureMap(x, scale, p, FocusedLinearAttentionImpl::kKernelEps, m);
-      const auto ref = ReferenceFeatureMap(x, scale, p, m);
-      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
-                1e-5 * ref.abs().max().item<double>())
-          << "p " << p << (masked ? " masked" : "");
-    }
-  }
-  // Invalid tokens are exactly zero.
-  const auto out = FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, mask);
-  EXPECT_EQ((out * (~mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
-}
-
-// Channel counts that are not a multiple of the kernel's 16 partial sums take its tail loops.
-TEST(FusedFocusedFeatureMapTest, ChannelCountsOffTheLaneWidth) {
-  torch::manual_seed(11);
-  for (const int64_t c : {1, 7, 40}) {
-    const auto x = torch::randn({2, 9, c});
-    const auto scale = torch::rand({c}) + 0.3;
-    const auto out = FusedFocusedFeatureMap(x, scale, 3.0, FocusedLinearAttentionImpl::kKernelEps);
-    const auto ref = ReferenceFeatureMap(x, scale, 3.0, torch::Tensor());
-    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
-              1e-5 * ref.abs().max().item<double>())
-        << c << " channels";
-  }
-}
-
-TEST(FusedFocusedFeatureMapTest, ReadsStridedInputAndRefusesBadArguments) {
-  torch::manual_seed(9);
-  const auto p = torch::randn({2, 30, 48});
-  const auto x = p.narrow(2, 16, 16);
-  const auto scale = torch::full({16}, 0.7);
-  EXPECT_LT((FusedFocusedFeatureMap(x, scale, 3.0, 1e-6) -
-             FusedFocusedFeatureMap(x.contiguous(), scale, 3.0, 1e-6))
-                .abs()
-                .max()
-                .item<float>(),
-            1e-7);
-  EXPECT_THROW(FusedFocusedFeatureMap(x, torch::ones({15}), 3.0, 1e-6), std::invalid_argument);
-  EXPECT_THROW(FusedFocusedFeatureMap(x, scale, 0.5, 1e-6), std::invalid_argument);
-  EXPECT_THROW(FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, torch::ones({2, 29}, torch::kBool)),
-               std::invalid_argument);
-}
-
 TEST(FusedEluLinearAttentionTest, EqualsTheExplicitAttentionOfEluFeatures) {
   torch::manual_seed(14);
   const auto sc = Scales(120, 1.0 / 25, 1.0, 25.0);
@@ -254,19 +202,6 @@ TEST(FusedEluLinearAttentionTest, ReadsBf16SlicesOfOneProductAndRefusesBadInput)
                std::invalid_argument);
 }
 
-// A bf16 product's slice is read as it is: the same result as from its exact float32 widening.
-TEST(FusedFocusedFeatureMapTest, ReadsBf16SlicesAsTheirFloatValues) {
-  torch::manual_seed(12);
-  const auto product = torch::randn({2, 40, 96}).to(torch::kBFloat16);
-  const auto x = product.narrow(2, 32, 32);
-  const auto scale = torch::rand({32}) + 0.3;
-  const auto mask = torch::rand({2, 40}) > 0.2;
-  const auto out = FusedFocusedFeatureMap(x, scale, 3.0, 1e-6, mask);
-  EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-  EXPECT_TRUE(
-      torch::equal(out, FusedFocusedFeatureMap(x.to(torch::kFloat32), scale, 3.0, 1e-6, mask)));
-}
-
 TEST(FusedEluFeatureMapTest, EqualsEluPlusOneInFloatAndBf16) {
   torch::manual_seed(13);
   // Wide range: the exponential's domain far below zero, and values either side of it.
@@ -294,6 +229,91 @@ TEST(FusedEluFeatureMapTest, EqualsEluPlusOneInFloatAndBf16) {
             1e-6);
   EXPECT_THROW(FusedEluFeatureMap(torch::zeros({4, 8})), std::invalid_argument);
   EXPECT_THROW(FusedEluFeatureMap(x, torch::ones({3, 24}, torch::kBool)), std::invalid_argument);
+}
+
+// The fused focused attention against the float64 reference of its parts: the trainable
+// model's feature map, explicit attention weights over the valid keys. Lengths that are not a
+// multiple of the kernel's token blocks, l != s, masks, 32- and 16-wide heads, and bf16 slices of
+// one fused product read as their float values.
+TEST(FusedFocusedLinearAttentionTest, EqualsExplicitAttentionOfTheFocusedFeatures) {
+  torch::manual_seed(14);
+  for (const int64_t heads : {4, 8}) {
+    const int64_t c = 128, l = 61, s = 45;
+    const auto q = torch::randn({3, l, c}), k = torch::randn({3, s, c});
+    const auto v = torch::randn({3, s, c});
+    const auto scale = torch::rand({c}) + 0.3;
+    const auto q_mask = torch::rand({3, l}) > 0.3, kv_mask = torch::rand({3, s}) > 0.3;
+    for (const bool masked : {false, true}) {
+      const torch::Tensor qm = masked ? q_mask : torch::Tensor();
+      const torch::Tensor km = masked ? kv_mask : torch::Tensor();
+      const torch::Tensor count =
+          masked ? kv_mask.sum(1).to(torch::kFloat32) : torch::full({3}, static_cast<double>(s));
+      const LinearAttentionScales sc{1.0 / count, 1.0 / count, 1.0, 1e-6};
+      const torch::Tensor vm = masked ? v * kv_mask.unsqueeze(-1) : v;
+      const auto out = FusedFocusedLinearAttention(
+          q, k, vm, heads, {scale, 3.0, FocusedLinearAttentionImpl::kKernelEps}, qm, km, sc);
+      ASSERT_EQ(out.sizes(), q.sizes());
+      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+      const auto ref = Reference(ReferenceFeatureMap(q, scale, 3.0, qm),
+                                 ReferenceFeatureMap(k, scale, 3.0, km), vm, heads, sc);
+      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                1e-5 * ref.abs().max().item<double>())
+          << heads << " heads" << (masked ? ", masked" : "");
+      if (masked) {
+        EXPECT_EQ((out * (~q_mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
+      }
+    }
+  }
+  // bf16 slices of one product (q, k, v and the MLP half, as the self layers' product).
+  const auto product = torch::randn({2, 50, 5 * 64}).to(torch::kBFloat16);
+  const auto q = product.narrow(2, 0, 64), k = product.narrow(2, 64, 64);
+  const auto v = product.narrow(2, 128, 64).to(torch::kFloat32);
+  const auto scale = torch::rand({64}) + 0.3;
+  const LinearAttentionScales sc{torch::full({2}, 0.02), torch::full({2}, 0.02), 1.0, 1e-6};
+  const FocusedFeatureMap map{scale, 3.0, 1e-6};
+  const auto out = FusedFocusedLinearAttention(q, k, v, 2, map, {}, {}, sc);
+  const auto widened = FusedFocusedLinearAttention(q.to(torch::kFloat32), k.to(torch::kFloat32), v,
+                                                   2, map, {}, {}, sc);
+  EXPECT_LT((out - widened).abs().max().item<float>(), 1e-6 * widened.abs().max().item<float>());
+}
+
+// Other focusing factors, and channel counts off the feature map's 16 partial sums (its tail
+// loops) with odd head sizes (the general attention loops).
+TEST(FusedFocusedLinearAttentionTest, OtherPowersAndChannelCounts) {
+  torch::manual_seed(15);
+  for (const auto& [c, heads] : {std::pair<int64_t, int64_t>{64, 2}, {40, 5}, {7, 1}}) {
+    for (const double p : {2.0, 2.5, 1.0, 3.0}) {
+      const auto q = torch::randn({2, 23, c}), k = torch::randn({2, 18, c});
+      const auto v = torch::randn({2, 18, c});
+      const auto scale = torch::rand({c}) + 0.3;
+      const LinearAttentionScales sc{torch::full({2}, 1.0 / 18), torch::full({2}, 1.0 / 18), 1.0,
+                                     1e-6};
+      const auto out = FusedFocusedLinearAttention(
+          q, k, v, heads, {scale, p, FocusedLinearAttentionImpl::kKernelEps}, {}, {}, sc);
+      const auto ref = Reference(ReferenceFeatureMap(q, scale, p, {}),
+                                 ReferenceFeatureMap(k, scale, p, {}), v, heads, sc);
+      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                1e-5 * ref.abs().max().item<double>())
+          << c << " channels, p " << p;
+    }
+  }
+}
+
+TEST(FusedFocusedLinearAttentionTest, RefusesBadArguments) {
+  const auto x = torch::rand({2, 10, 32});
+  const LinearAttentionScales sc{torch::ones({2}), torch::ones({2}), 1.0, 1e-6};
+  const FocusedFeatureMap map{torch::ones({32}), 3.0, 1e-6};
+  EXPECT_THROW(FusedFocusedLinearAttention(x, x, x, 4, {torch::ones({31}), 3.0, 1e-6}, {}, {}, sc),
+               std::invalid_argument);
+  EXPECT_THROW(FusedFocusedLinearAttention(x, x, x, 4, {torch::ones({32}), 0.5, 1e-6}, {}, {}, sc),
+               std::invalid_argument);
+  EXPECT_THROW(
+      FusedFocusedLinearAttention(x, x, x, 4, map, torch::ones({2, 9}, torch::kBool), {}, sc),
+      std::invalid_argument);
+  EXPECT_THROW(
+      FusedFocusedLinearAttention(x, x, x, 4, map, {}, torch::ones({10}, torch::kBool), sc),
+      std::invalid_argument);
+  EXPECT_THROW(FusedFocusedLinearAttention(x, x, x, 3, map, {}, {}, sc), std::invalid_argument);
 }
 
 }  // namespace

@@ -74,6 +74,35 @@ TEST_P(EndToEnd, HomographicPairThroughTheWholeModel) {
 
 INSTANTIATE_TEST_SUITE_P(Presets, EndToEnd, ::testing::Values("loflat", "loflat-s", "loftr"));
 
+// Images of one size match from their per-image coarse tokens (the fast path's cache); without
+// those tokens PairMatcher runs the whole transformer on the pair. Both give the same matches.
+TEST(EndToEnd, PerImageCoarseTokensGiveThePairsMatches) {
+  torch::manual_seed(2);
+  PairMatcherOptions options;
+  options.resize_longer_side = 0;
+  options.threshold = 0.0;
+  options.precision = Precision::kFloat32;
+  PairMatcher matcher(LoflatModel(ModelConfig::Preset("loflat-s")), options);
+  const HomographyPair pair = SyntheticPair({256, 192}, 5);
+  const ImageFeatures a = matcher.Extract(pair.image0), b = matcher.Extract(pair.image1);
+  ASSERT_TRUE(a.coarse_tokens.defined() && b.coarse_tokens.defined());
+  EXPECT_EQ(FeatureBytes(a) - FeatureBytes(ImageFeatures{a.maps, a.transform, a.image, {}}),
+            a.coarse_tokens.numel() * 4);
+  const std::vector<PointMatch> cached = matcher.Match(a, b);
+  const std::vector<PointMatch> whole =
+      matcher.Match(ImageFeatures{a.maps, a.transform, a.image, {}},
+                    ImageFeatures{b.maps, b.transform, b.image, {}});
+  ASSERT_GT(whole.size(), 10u);
+  ASSERT_EQ(cached.size(), whole.size());
+  for (size_t k = 0; k < whole.size(); ++k) {
+    EXPECT_NEAR(cached[k].x0, whole[k].x0, 1e-3);
+    EXPECT_NEAR(cached[k].y0, whole[k].y0, 1e-3);
+    EXPECT_NEAR(cached[k].x1, whole[k].x1, 1e-3);
+    EXPECT_NEAR(cached[k].y1, whole[k].y1, 1e-3);
+    EXPECT_NEAR(cached[k].confidence, whole[k].confidence, 1e-4);
+  }
+}
+
 // Matching features padded to a bigger grid (with masks) gives the same matches as matching
 // them unpadded: masks, border removal and the fine windows all respect the valid extent.
 TEST(EndToEnd, PaddingToALargerGridChangesNoMatch) {

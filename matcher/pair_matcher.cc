@@ -8,6 +8,15 @@ namespace loflat {
 
 namespace F = torch::nn::functional;
 
+int64_t FeatureBytes(const ImageFeatures& features) {
+  int64_t bytes = static_cast<int64_t>(features.image.total() * features.image.elemSize());
+  for (const torch::Tensor& t :
+       {features.maps.coarse, features.maps.fine, features.coarse_tokens}) {
+    if (t.defined()) bytes += static_cast<int64_t>(t.numel() * t.element_size());
+  }
+  return bytes;
+}
+
 std::pair<BackboneFeatures, torch::Tensor> PadFeatures(const BackboneFeatures& features,
                                                        GridSize grid) {
   const int64_t hc = features.coarse.size(2), wc = features.coarse.size(3);
@@ -70,7 +79,8 @@ ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name
   const PreparedImage prepared = PrepareImage(image, options_.resize_longer_side, name);
   ImageFeatures features{
       fast_ ? fast_->ExtractFeatures(prepared.image) : model_->ExtractFeatures(prepared.image),
-      prepared.transform, cv::Mat()};
+      prepared.transform, cv::Mat(), torch::Tensor()};
+  if (fast_) features.coarse_tokens = fast_->ImageTokens(features.maps.coarse);
   if (options_.refine_matches) {
     features.image =
         cv::Mat(static_cast<int>(prepared.image.size(2)), static_cast<int>(prepared.image.size(3)),
@@ -82,13 +92,19 @@ ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name
 
 std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFeatures& b) {
   torch::NoGradGuard no_grad;
-  // One common grid, so that focused attention's DWConv adds at identical grid positions.
-  const GridSize grid{std::max(a.maps.coarse.size(2), b.maps.coarse.size(2)),
-                      std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
-  const auto [feats0, mask0] = PadFeatures(a.maps, grid);
-  const auto [feats1, mask1] = PadFeatures(b.maps, grid);
-  const MatchOutput out = fast_ ? fast_->MatchFeatures(feats0, feats1, mask0, mask1)
-                                : model_->MatchFeatures(feats0, feats1, mask0, mask1);
+  MatchOutput out;
+  if (fast_ && a.coarse_tokens.defined() && b.coarse_tokens.defined() &&
+      a.maps.coarse.sizes() == b.maps.coarse.sizes()) {
+    out = fast_->MatchImageTokens(a.maps, b.maps, a.coarse_tokens, b.coarse_tokens);
+  } else {
+    // One common grid, so that focused attention's DWConv adds at identical grid positions.
+    const GridSize grid{std::max(a.maps.coarse.size(2), b.maps.coarse.size(2)),
+                        std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
+    const auto [feats0, mask0] = PadFeatures(a.maps, grid);
+    const auto [feats1, mask1] = PadFeatures(b.maps, grid);
+    out = fast_ ? fast_->MatchFeatures(feats0, feats1, mask0, mask1)
+                : model_->MatchFeatures(feats0, feats1, mask0, mask1);
+  }
 
   torch::Tensor model1 = out.mkpts1_f.to(torch::kFloat64).contiguous();
   last_refinement_ = {};

@@ -23,7 +23,13 @@ struct ImageFeatures {
   BackboneFeatures maps;  // batch of 1
   ImageTransform transform;
   cv::Mat image;  // the model input, CV_32F in [0, 1]: what the match refinement correlates
+  // Fast path: the coarse tokens through the transformer's leading self layers
+  // (InferenceModel::ImageTokens), used by the pairs that leave this image unpadded.
+  torch::Tensor coarse_tokens;
 };
+
+// Memory that one image's features hold (what a feature cache budgets).
+int64_t FeatureBytes(const ImageFeatures& features);
 
 struct PairMatcherOptions {
   int resize_longer_side = 640;  // <= 0 keeps the image size

@@ -16,10 +16,6 @@ double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-int64_t TensorBytes(const torch::Tensor& t) {
-  return t.defined() ? static_cast<int64_t>(t.numel() * t.element_size()) : 0;
-}
-
 }  // namespace
 
 std::vector<float> CoarseGlobalDescriptor(const torch::Tensor& coarse) {
@@ -81,8 +77,7 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
   image_seconds_ += SecondsSince(start);
   ++features_computed_;
   pixel_scale_[index] = std::max(features.transform.scale_x(), features.transform.scale_y());
-  const int64_t bytes = TensorBytes(features.maps.coarse) + TensorBytes(features.maps.fine) +
-                        static_cast<int64_t>(features.image.total() * features.image.elemSize());
+  const int64_t bytes = FeatureBytes(features);
   // Keep at least the two images of the current pair, whatever the budget.
   while (!lru_.empty() && cache_.size() >= 2 && cached_bytes_ + bytes > options_.cache_bytes) {
     const int victim = lru_.back();
@@ -102,9 +97,7 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
 int LoflatMatchSource::CacheCapacityImages() {
   if (image_paths_.empty()) return 2;
   const ImageFeatures& first = Features(0);
-  const int64_t bytes =
-      std::max<int64_t>(1, first.maps.coarse.numel() * 4 + first.maps.fine.numel() * 4 +
-                               static_cast<int64_t>(first.image.total() * first.image.elemSize()));
+  const int64_t bytes = std::max<int64_t>(1, FeatureBytes(first));
   return static_cast<int>(std::clamp<int64_t>(options_.cache_bytes / bytes, 2, 1 << 30));
 }
 

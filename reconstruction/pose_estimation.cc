@@ -103,13 +103,10 @@ HomographyEstimate EstimateHomography(const std::vector<PointMatch>& matches, do
     points1.emplace_back(m.x1, m.y1);
   }
   cv::Mat mask;
-  // Confidence 0.99999 as the essential-matrix protocol: with OpenCV's default (0.995, 2,000
-  // iterations) RANSAC stops after a few dozen samples at graf's inlier ratios, and matches that
-  // differ by float rounding gave 2,096 or 1,845 inliers and AUC@3 38.5 or 28.4 for one matcher.
+  // OpenCV's default cap (2,000) would bind before the confidence at graf's inlier ratios.
   constexpr int kMaxIterations = 20000;
-  constexpr double kConfidence = 0.99999;
   const cv::Mat H = cv::findHomography(points0, points1, cv::RANSAC, threshold_px, mask,
-                                       kMaxIterations, kConfidence);
+                                       kMaxIterations, kRansacConfidence);
   if (H.empty()) return result;
   result.success = true;
   result.H_0to1 = cv::Matx33d(H);

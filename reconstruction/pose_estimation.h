@@ -25,9 +25,15 @@ std::string PoseEstimatorName(PoseEstimator estimator);
 // Inverse of PoseEstimatorName; throws std::invalid_argument for another name.
 PoseEstimator ParsePoseEstimator(const std::string& name);
 
+// The RANSAC confidence of both protocols (essential matrix and homography). With OpenCV's
+// default (0.995) RANSAC stops after a few dozen samples at graf's inlier ratios, and matches
+// that differ by float rounding gave 2,096 or 1,845 inliers and AUC@3 38.5 or 28.4 for one matcher.
+constexpr double kRansacConfidence = 0.99999;
+
 struct EssentialOptions {
-  double threshold_px = 0.5;    // RANSAC threshold in pixels, divided by the mean focal length
-  double confidence = 0.99999;  // RANSAC confidence; OpenCV's default iteration cap is kept
+  double threshold_px = 0.5;  // RANSAC threshold in pixels, divided by the mean focal length
+  // RANSAC confidence; OpenCV's default iteration cap is kept
+  double confidence = kRansacConfidence;
   PoseEstimator estimator = PoseEstimator::kOpenCv;
   // Iteration cap of findEssentialMat; <= 0: 1000 (OpenCV's default, the spec's) for kOpenCv
   // and 10000 (the reference config's unused RANSAC_MAX_ITERS) for kMagsac, which would
@@ -65,7 +71,7 @@ struct HomographyEstimate {
 };
 
 // cv::findHomography with RANSAC at `threshold_px` (reprojection error in image 1), confidence
-// 0.99999.
+// kRansacConfidence.
 HomographyEstimate EstimateHomography(const std::vector<PointMatch>& matches,
                                       double threshold_px = 3.0);
 

@@ -2,7 +2,9 @@
 // model and on the inference fast path (float32 and bf16), with analytic multiply-adds, the
 // arithmetic rate achieved and its share of this machine's measured peak for the same kind of
 // work (a large convolution and a large matrix product, timed at start-up), the per-pair cost
-// with cached backbone features, peak resident memory, the BLAS in use and bf16 agreement.
+// with cached per-image features (the backbone's and, on the fast path, the coarse tokens after
+// the transformer's leading self layers), peak resident memory, the BLAS in use and bf16
+// agreement.
 #include <dlfcn.h>
 #include <link.h>
 #include <sys/resource.h>
@@ -169,6 +171,9 @@ struct PathResult {
   torch::ScalarType backbone_dtype = torch::kFloat32, transformer_dtype = torch::kFloat32,
                     fine_dtype = torch::kFloat32;
   StageResult backbone, transformer, matching, fine;
+  // Fast path: the part of `transformer` that depends on one image only (its leading self
+  // layers, InferenceModel::ImageTokens), computed once per image in SfM; both images.
+  double image_tokens_ms = 0;
 };
 
 // Random coarse pairs for the fine stage, so that its cost is measured at a fixed match count
@@ -200,7 +205,7 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
   const int64_t cells = (images.size(2) / 8) * (images.size(3) / 8);
   const bool skip_matching =
       !fast && 4.0 * 4.0 * static_cast<double>(cells) * cells > kReferenceMatchingLimitBytes;
-  std::vector<double> t_backbone, t_coarse, t_match, t_fine;
+  std::vector<double> t_backbone, t_image_tokens, t_coarse, t_match, t_fine;
   for (int run = 0; run <= repeats; ++run) {  // run 0 warms up and is not counted
     BackboneFeatures feats;
     CoarseTokens tokens;
@@ -209,10 +214,17 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
       feats = fast ? fast->ExtractFeatures(images) : model->ExtractFeatures(images);
     });
     const torch::Tensor c0 = feats.coarse.slice(0, 0, 1), c1 = feats.coarse.slice(0, 1, 2);
+    torch::Tensor image_tokens0, image_tokens1;
+    const double ti = !fast ? 0.0 : TimeMs([&] {
+      RECORD_USER_SCOPE("stage_image_tokens");
+      image_tokens0 = fast->ImageTokens(c0);
+      image_tokens1 = fast->ImageTokens(c1);
+    });
+    const GridSize grid{c0.size(2), c0.size(3)};
     const double tc = TimeMs([&] {
       RECORD_USER_SCOPE("stage_coarse_transformer");
-      tokens =
-          fast ? fast->TransformCoarse(c0, c1, {}, {}) : model->TransformCoarse(c0, c1, {}, {});
+      tokens = fast ? fast->TransformImageTokens(image_tokens0, image_tokens1, grid, grid)
+                    : model->TransformCoarse(c0, c1, {}, {});
     });
     double tm = 0;
     if (!skip_matching) {
@@ -242,12 +254,14 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
     });
     if (run == 0) continue;
     t_backbone.push_back(tb);
-    t_coarse.push_back(tc);
+    t_image_tokens.push_back(ti);
+    t_coarse.push_back(ti + tc);
     t_match.push_back(tm);
     t_fine.push_back(tf);
   }
   result.backbone = {Median(t_backbone), macs.backbone};
   result.transformer = {Median(t_coarse), macs.coarse_transformer};
+  result.image_tokens_ms = Median(t_image_tokens);
   result.matching = {Median(t_match), macs.coarse_matching, skip_matching};
   result.fine = {Median(t_fine), macs.fine_per_match * fine_matches};
   return result;
@@ -284,12 +298,16 @@ void PrintResults(const std::vector<PathResult>& results, const Peaks& peaks, in
     PrintRow(fine, r.path, r.fine, peaks.matmul.at(r.fine_dtype),
              name(r.fine_dtype, "matmul").c_str());
   }
-  std::printf("\n%-10s %22s %26s %18s\n", "path", "per image: backbone ms",
-              "per pair, cached feats ms", "full pair ms");
+  // SfM's split: what each image needs once (the backbone and, on the fast path, the coarse
+  // transformer's leading self layers) and what each pair needs.
+  std::printf("\n%-10s %22s %22s %26s %18s\n", "path", "per image: backbone ms",
+              "per image: all ms", "per pair, cached feats ms", "full pair ms");
   for (const auto& r : results) {
-    const double per_pair = r.transformer.ms + r.matching.ms + r.fine.ms;
-    std::printf("%-10s %22.1f %26.1f %18.1f%s\n", r.path.c_str(), r.backbone.ms / 2, per_pair,
-                r.backbone.ms + per_pair, r.matching.skipped ? "  (without matching)" : "");
+    const double per_image = (r.backbone.ms + r.image_tokens_ms) / 2;
+    const double per_pair = r.transformer.ms - r.image_tokens_ms + r.matching.ms + r.fine.ms;
+    std::printf("%-10s %22.1f %22.1f %26.1f %18.1f%s\n", r.path.c_str(), r.backbone.ms / 2,
+                per_image, per_pair, 2 * per_image + per_pair,
+                r.matching.skipped ? "  (without matching)" : "");
   }
 }
 

@@ -373,14 +373,17 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
 }
 
 std::vector<Estimator> Estimators(const std::string& which, bool homography) {
+  std::ostringstream confidence;
+  confidence << kRansacConfidence;
+  const std::string confidence_text = confidence.str();
   if (homography)
-    return {
-        {"ransac", "cv::findHomography RANSAC 3 px, confidence 0.99999", PoseEstimator::kOpenCv}};
+    return {{"ransac", "cv::findHomography RANSAC 3 px, confidence " + confidence_text,
+             PoseEstimator::kOpenCv}};
   std::vector<Estimator> estimators;
   if (which != "magsac") {
     estimators.push_back({PoseEstimatorName(PoseEstimator::kOpenCv),
-                          "cv::findEssentialMat RANSAC 0.5 px / focal, confidence 0.99999, "
-                          "recoverPose (spec 4.3)",
+                          "cv::findEssentialMat RANSAC 0.5 px / focal, confidence " +
+                              confidence_text + ", recoverPose (spec 4.3)",
                           PoseEstimator::kOpenCv});
   }
   if (which != "opencv") {

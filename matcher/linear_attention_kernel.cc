@@ -505,11 +505,14 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Te
   const auto out_scale = static_cast<float>(scales.out_scale);
   const auto eps = static_cast<float>(scales.eps);
 
-  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * dh * dh));
-  at::parallel_for(0, batch * heads, grain, [&](int64_t begin, int64_t end) {
+  // One task per batch element (window) with all its heads: its rows are read whole (q, k and v
+  // of a row are a few cache lines), where per-head tasks read 32-byte pieces of each row and
+  // waited on memory most of the time.
+  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * c));
+  at::parallel_for(0, batch, grain, [&](int64_t begin, int64_t end) {
     const auto n2 = static_cast<size_t>(dh * dh), n1 = static_cast<size_t>(dh);
-    const auto ns = static_cast<size_t>(s * dh), nl = static_cast<size_t>(l * dh);
-    // kv, ksum, num, then the token blocks: k, v, q, out and the exponential's scratch.
+    const auto ns = static_cast<size_t>(s * c), nl = static_cast<size_t>(l * c);
+    // kv, ksum, num, then the rows: k, v, q, out and the exponential's scratch.
     std::vector<float> buf(n2 + 2 * n1 + 2 * ns + 2 * nl + std::max(ns, nl));
     float* kv = buf.data();
     float* ksum = kv + n2;
@@ -519,25 +522,25 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Te
     float* qb = vb + ns;
     float* ob = qb + nl;
     float* scratch = ob + nl;
-    for (int64_t task = begin; task < end; ++task) {
-      const int64_t b = task / heads, h = task % heads;
-      Gather(kv_rows, b, h * dh, s, dh, kb);
-      Gather(vv, b, h * dh, s, dh, vb);
-      EluPlusOneInPlace(kb, s * dh, scratch);
-      std::fill(kv, kv + n2, 0.0f);
-      std::fill(ksum, ksum + n1, 0.0f);
-      AccumulateKv(kb, dh, vb, dh, s, dh, kv, ksum);
+    for (int64_t b = begin; b < end; ++b) {
+      Gather(kv_rows, b, 0, s, c, kb);
+      Gather(vv, b, 0, s, c, vb);
+      Gather(qv, b, 0, l, c, qb);
+      EluPlusOneInPlace(kb, s * c, scratch);
+      EluPlusOneInPlace(qb, l * c, scratch);
       const float a = kvs[b], ks = kss[b];
-      for (size_t i = 0; i < n2; ++i) kv[i] *= a;
-      for (size_t i = 0; i < n1; ++i) ksum[i] *= ks;
-      Gather(qv, b, h * dh, l, dh, qb);
-      EluPlusOneInPlace(qb, l * dh, scratch);
-      ApplyKv(qb, dh, l, dh, kv, ksum, out_scale, eps, ob, dh, num);
-      const int64_t at = b * l * c + h * dh;
+      for (int64_t h = 0; h < heads; ++h) {
+        std::fill(kv, kv + n2, 0.0f);
+        std::fill(ksum, ksum + n1, 0.0f);
+        AccumulateKv(kb + h * dh, c, vb + h * dh, c, s, dh, kv, ksum);
+        for (size_t i = 0; i < n2; ++i) kv[i] *= a;
+        for (size_t i = 0; i < n1; ++i) ksum[i] *= ks;
+        ApplyKv(qb + h * dh, c, l, dh, kv, ksum, out_scale, eps, ob + h * dh, c, num);
+      }
       if (out_bf16) {
-        ScatterRows(ob, l, dh, static_cast<uint16_t*>(op) + at, c);
+        ScatterRows(ob, l, c, static_cast<uint16_t*>(op) + b * l * c, c);
       } else {
-        ScatterRows(ob, l, dh, static_cast<float*>(op) + at, c);
+        ScatterRows(ob, l, c, static_cast<float*>(op) + b * l * c, c);
       }
     }
   });

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <opencv2/core/utility.hpp>
+#include <random>
 #include <sstream>
 
 #include "common/command_line.h"
@@ -114,12 +115,14 @@ struct EstimateResult {
 struct PairResult {
   int image0 = 0, image1 = 0;
   size_t matches = 0;
-  std::vector<EstimateResult> estimates;  // one per estimator
+  std::vector<EstimateResult> estimates;  // one per estimator: the matches in the matcher's order
+  std::vector<std::vector<double>> run_errors;  // per estimator, runs 1.. (--ransac_runs)
 };
 
 struct EstimatorSummary {
-  std::vector<double> aucs;
-  std::vector<double> unrefined_aucs;  // magsac: before the refinement
+  std::vector<double> aucs;                   // the mean over the RANSAC runs
+  std::vector<std::vector<double>> run_aucs;  // per run (--ransac_runs > 1)
+  std::vector<double> unrefined_aucs;         // magsac: before the refinement
   int failures = 0;
   int refined = 0;              // pairs the refinement changed (magsac)
   double seconds_per_pair = 0;  // estimation only
@@ -201,8 +204,20 @@ std::vector<size_t> VisitOrder(const PairBenchmark& benchmark, size_t count) {
   return order;
 }
 
+// Run `run` > 0 of a pair's estimation sees its matches in a seeded random order. OpenCV's
+// RANSAC draws its samples from a fixed seed, so the order alone decides them: one run per pair
+// makes a small benchmark's AUC hinge on single draws (graf, 5 pairs: a change of 0.2 matches
+// per pair moved AUC@3 from 28 to 17 px-AUC points), and the mean over runs is what a matcher
+// is worth there.
+std::vector<PointMatch> RunOrder(std::vector<PointMatch> matches, int run) {
+  std::mt19937 rng(static_cast<unsigned>(run));
+  std::shuffle(matches.begin(), matches.end(), rng);
+  return matches;
+}
+
 MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
-                       const std::vector<Estimator>& estimators, size_t max_pairs) {
+                       const std::vector<Estimator>& estimators, size_t max_pairs,
+                       int ransac_runs) {
   MatcherResult result;
   result.name = matcher.name();
   result.description = matcher.description();
@@ -221,10 +236,15 @@ MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
     pair.image0 = i;
     pair.image1 = j;
     pair.matches = matches.size();
+    pair.run_errors.resize(estimators.size());
     for (size_t e = 0; e < estimators.size(); ++e) {
       const auto estimate_start = Clock::now();
       pair.estimates.push_back(EstimatePair(benchmark, p, matches, estimators[e]));
       estimate_seconds[e] += SecondsSince(estimate_start);
+      for (int run = 1; run < ransac_runs; ++run) {
+        pair.run_errors[e].push_back(
+            EstimatePair(benchmark, p, RunOrder(matches, run), estimators[e]).error);
+      }
     }
     matches_total += pair.matches;
     progress.Update(++done);
@@ -239,6 +259,21 @@ MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
       summary.refined += pair.estimates[e].refined;
     }
     summary.aucs = ErrorAuc(errors, benchmark.thresholds);
+    if (ransac_runs > 1) {
+      summary.run_aucs.push_back(summary.aucs);
+      for (int run = 1; run < ransac_runs; ++run) {
+        std::vector<double> run_errors;
+        for (const PairResult& pair : result.pairs) {
+          run_errors.push_back(pair.run_errors[e][run - 1]);
+        }
+        summary.run_aucs.push_back(ErrorAuc(run_errors, benchmark.thresholds));
+      }
+      for (size_t t = 0; t < summary.aucs.size(); ++t) {
+        double sum = 0;
+        for (const auto& aucs : summary.run_aucs) sum += aucs[t];
+        summary.aucs[t] = sum / ransac_runs;
+      }
+    }
     if (estimators[e].pose == PoseEstimator::kMagsac && !benchmark.homography) {
       summary.unrefined_aucs = ErrorAuc(unrefined, benchmark.thresholds);
     }
@@ -251,12 +286,13 @@ MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
 }
 
 void PrintTable(const PairBenchmark& benchmark, const std::vector<MatcherResult>& results,
-                const std::vector<Estimator>& estimators, int resize) {
+                const std::vector<Estimator>& estimators, int resize, int ransac_runs) {
   const size_t pairs = results.empty() ? 0 : results[0].pairs.size();
   std::cout << benchmark.name << ": " << benchmark.image_paths.size() << " images, " << pairs
             << " pairs, longer side " << resize << " px, "
             << (benchmark.homography ? "AUC of the mean corner error (px)"
                                      : "AUC of max(R, t) error (deg)")
+            << (ransac_runs > 1 ? ", mean of " + std::to_string(ransac_runs) + " RANSAC runs" : "")
             << "\n";
   std::ostringstream header;
   header << std::left << std::setw(8) << "matcher" << std::setw(11) << "estimator";
@@ -349,6 +385,9 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
       nlohmann::json by = {{"auc_percent", AucJson(benchmark, r.by[e].aucs)},
                            {"failures", r.by[e].failures},
                            {"estimation_seconds_per_pair", r.by[e].seconds_per_pair}};
+      for (const auto& aucs : r.by[e].run_aucs) {
+        by["run_auc_percent"].push_back(AucJson(benchmark, aucs));
+      }
       if (estimators[e].pose == PoseEstimator::kMagsac && !benchmark.homography) {
         by["refined_pairs"] = r.by[e].refined;
         by["unrefined_auc_percent"] = AucJson(benchmark, r.by[e].unrefined_aucs);
@@ -421,6 +460,7 @@ int Run(const CommandLine& cl) {
   const int resize = cl.GetInt("resize", 840, 0, 8192);
   const double threshold = cl.GetDouble("threshold", -1.0, 0.0, 1.0);
   const int max_pairs = cl.GetInt("max_pairs", 1 << 30, 1, 1 << 30);
+  const int ransac_runs = cl.GetInt("ransac_runs", 1, 1, 1000);
   const int cache_images = cl.GetInt("cache_images", 50, 2, 100000);
   const int threads = ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
   cv::setNumThreads(threads);
@@ -471,9 +511,10 @@ int Run(const CommandLine& cl) {
 
   std::vector<MatcherResult> results;
   for (const auto& matcher : matchers) {
-    results.push_back(Evaluate(benchmark, *matcher, estimators, static_cast<size_t>(max_pairs)));
+    results.push_back(
+        Evaluate(benchmark, *matcher, estimators, static_cast<size_t>(max_pairs), ransac_runs));
   }
-  PrintTable(benchmark, results, estimators, resize);
+  PrintTable(benchmark, results, estimators, resize, ransac_runs);
   if (cl.Has("report")) {
     const std::string path = cl.Get("report");
     std::ofstream out(path);
@@ -510,6 +551,10 @@ int main(int argc, char** argv) {
        OptionSpec{"no_refine", "",
                   "LoFLAT: keep the fine stage's positions (no photometric refinement)"},
        OptionSpec{"max_pairs", "N", "evaluate only the first N pairs"},
+       OptionSpec{"ransac_runs", "N",
+                  "estimate each pair N times, runs after the first on the matches in a "
+                  "seeded random order (OpenCV's RANSAC samples from a fixed seed); AUCs are "
+                  "the mean over runs (default 1)"},
        OptionSpec{"report", "FILE.json", "also write the figures and per-pair errors as JSON"},
        OptionSpec{"cache_images", "N",
                   "per-image features kept in memory (default 50; LoFLAT "

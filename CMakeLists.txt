@@ -31,6 +31,14 @@ function(loflat_link_openblas_first target)
   target_link_libraries(${target} PRIVATE "-Wl,--no-as-needed" ${LOFLAT_OPENBLAS} "-Wl,--as-needed")
 endfunction()
 
+# oneDNN, which LibTorch links itself: its bf16 x bf16 -> float32 GEMM for the coarse similarity
+# (matcher/matrix_product.h). Exported by libdnnl2 (a dependency of libtorch1.13), so the -dev
+# package is not needed.
+find_library(LOFLAT_DNNL NAMES libdnnl.so.2 dnnl)
+if(NOT LOFLAT_DNNL)
+  message(FATAL_ERROR "oneDNN (libdnnl.so.2, LibTorch's dependency) not found: run scripts/install_deps.sh")
+endif()
+
 # The python interpreter that has Debian's python3-torch (the checkpoint converter needs it).
 find_program(LOFLAT_TORCH_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 

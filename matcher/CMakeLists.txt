@@ -34,6 +34,7 @@ target_include_directories(loflat_matcher PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_matcher PUBLIC loflat_common ${TORCH_LIBRARIES} ${OpenCV_LIBS}
                       nlohmann_json::nlohmann_json Threads::Threads OpenMP::OpenMP_CXX
                       ${CMAKE_DL_LIBS})
+target_link_libraries(loflat_matcher PRIVATE ${LOFLAT_DNNL})
 # Only model_loading.cc needs it; a target-wide definition would invalidate the shared PCH.
 set_source_files_properties(model_loading.cc PROPERTIES
                             COMPILE_DEFINITIONS LOFLAT_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")

@@ -27,14 +27,17 @@ struct Block {
 };
 
 // The similarity of f0 [L, C] and f1 [S, C] in row blocks, kept between the passes when it fits.
-// Each block is a Product (matrix_product.h) with f1 as the filters: oneDNN's 1x1 convolution
-// ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for 4800 x 4800 x 256).
+// In float32 each block is a Product (matrix_product.h) with f1 as the filters: oneDNN's 1x1
+// convolution ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for 4800 x 4800 x 256);
+// on the bf16 path a ProductBf16ToFloat32 of the rounded features.
 class SimilarityBlocks {
  public:
-  SimilarityBlocks(torch::Tensor f0, const torch::Tensor& f1,
+  SimilarityBlocks(const torch::Tensor& f0, const torch::Tensor& f1,
                    const StreamedMatchingOptions& options)
-      : f0_(std::move(f0)), f1_filters_(ProductWeight(f1, torch::kFloat32)) {
-    const int64_t rows = f0_.size(0), cols = f1_filters_.size(0);
+      : bf16_(options.bf16_similarity),
+        f0_(bf16_ ? f0.to(torch::kBFloat16).contiguous() : f0),
+        f1_(bf16_ ? f1.to(torch::kBFloat16).contiguous() : ProductWeight(f1, torch::kFloat32)) {
+    const int64_t rows = f0_.size(0), cols = f1_.size(0);
     const int64_t step = std::max<int64_t>(1, options.block_elements / std::max<int64_t>(cols, 1));
     for (int64_t r = 0; r < rows; r += step) blocks_.push_back({r, std::min(rows, r + step)});
     cache_ = rows * cols * 4 <= options.cache_bytes;
@@ -47,13 +50,15 @@ class SimilarityBlocks {
   torch::Tensor Get(size_t index) {
     if (cache_ && cached_[index].defined()) return cached_[index];
     const Block& b = blocks_[index];
-    torch::Tensor sim = Product(f0_.slice(0, b.begin, b.end), f1_filters_).contiguous();
+    const torch::Tensor rows = f0_.slice(0, b.begin, b.end);
+    torch::Tensor sim = bf16_ ? ProductBf16ToFloat32(rows, f1_) : Product(rows, f1_).contiguous();
     if (cache_) cached_[index] = sim;
     return sim;
   }
 
  private:
-  torch::Tensor f0_, f1_filters_;
+  bool bf16_;
+  torch::Tensor f0_, f1_;  // f1 as Product filters in float32
   std::vector<Block> blocks_;
   bool cache_ = false;
   std::vector<torch::Tensor> cached_;

@@ -18,6 +18,9 @@ struct StreamedMatchingOptions {
   // Similarity blocks are kept between the passes while L * S * 4 bytes stays below this; larger
   // problems recompute them (two products instead of one).
   int64_t cache_bytes = int64_t{512} << 20;
+  // Similarity products from bf16 inputs with float32 accumulation and output
+  // (ProductBf16ToFloat32); the reductions stay float32. Needs AVX512-BF16 to be fast.
+  bool bf16_similarity = false;
 };
 
 // f0 [B, L, C], f1 [B, S, C] (float), masks [B, L] / [B, S] bool or undefined. log P[i, j] =

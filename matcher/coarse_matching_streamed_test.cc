@@ -30,7 +30,8 @@ CoarseMatches FullMatches(const torch::Tensor& f0, const torch::Tensor& f1, cons
 // Streamed == full for several block sizes, cached and recomputed; same order, same mconf.
 void ExpectSameMatches(const torch::Tensor& f0, const torch::Tensor& f1, const torch::Tensor& m0,
                        const torch::Tensor& m1, GridSize g0, GridSize g1,
-                       const CoarseMatchingConfig& c, int64_t min_matches) {
+                       const CoarseMatchingConfig& c, int64_t min_matches,
+                       bool bf16_similarity = false) {
   const CoarseMatches full = FullMatches(f0, f1, m0, m1, g0, g1, c);
   ASSERT_GE(full.size(), min_matches);
   const auto expected = MatchMap(full);
@@ -39,6 +40,7 @@ void ExpectSameMatches(const torch::Tensor& f0, const torch::Tensor& f1, const t
       StreamedMatchingOptions options;
       options.block_elements = block_rows * f1.size(1);
       options.cache_bytes = cache;
+      options.bf16_similarity = bf16_similarity;
       const CoarseMatches streamed = StreamedCoarseMatches(f0, f1, m0, m1, g0, g1, c, options);
       ASSERT_EQ(streamed.size(), full.size()) << "block rows " << block_rows;
       EXPECT_TRUE(torch::equal(streamed.b_ids, full.b_ids));
@@ -61,6 +63,22 @@ TEST(StreamedCoarseMatching, RandomFeaturesGiveTheFullMatrixMatches) {
   ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
   c.border_rm = 0;
   ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
+}
+
+// The bf16 similarity on features that bf16 holds exactly, with a power-of-two scale
+// 1 / (C * temperature): its float32 products are then those of the float32 path, up to the
+// order of the sums, and so are the matches.
+TEST(StreamedCoarseMatching, Bf16SimilarityOfBf16FeaturesGivesTheFullMatrixMatches) {
+  torch::manual_seed(14);
+  const GridSize g0{6, 9}, g1{7, 8};
+  const torch::Tensor f0 = (torch::randn({2, g0.tokens(), 16}) * 4).to(torch::kBFloat16);
+  const torch::Tensor f1 = (torch::randn({2, g1.tokens(), 16}) * 4).to(torch::kBFloat16);
+  CoarseMatchingConfig c;
+  c.threshold = 0.0;
+  c.border_rm = 1;
+  c.temperature = 0.125;  // scale 1 / (16 * 0.125) = 1/2
+  ExpectSameMatches(f0.to(torch::kFloat32), f1.to(torch::kFloat32), {}, {}, g0, g1, c, 5,
+                    /*bf16_similarity=*/true);
 }
 
 // Image 1 holds a shifted, noisy copy of image 0: many confident planted matches; the default

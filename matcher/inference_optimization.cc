@@ -52,6 +52,11 @@ torch::Tensor ApplyMask(const torch::Tensor& x, const torch::Tensor& mask) {
   return x * mask.unsqueeze(-1).to(x.dtype());
 }
 
+// [B, H, W] cell masks as [B, H * W] bool; undefined stays undefined.
+torch::Tensor FlatMask(const torch::Tensor& mask) {
+  return mask.defined() ? mask.flatten(1).to(torch::kBool) : torch::Tensor();
+}
+
 // An all-valid mask changes nothing in attention (the valid count is the length); dropping it
 // lets both images share one batch.
 torch::Tensor DropTrivialMask(const torch::Tensor& mask) {
@@ -445,6 +450,7 @@ InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& o
       std::make_unique<FusedBackbone>(*FindModule(children, "backbone"), config_.backbone, dtype,
                                       options.channels_last, options.float32_fine_head);
   const auto pick = [&](bool bf16) { return bf16 ? dtype : torch::kFloat32; };
+  options_.matching.bf16_similarity = pick(options.bf16_matching) == torch::kBFloat16;
   coarse_ = std::make_unique<FastTransformer>(*FindModule(children, "loftr_coarse"), config_.coarse,
                                               pick(options.bf16_coarse_transformer));
   const torch::ScalarType fine_dtype = pick(options.bf16_fine_stage);
@@ -482,17 +488,22 @@ torch::Tensor InferenceModel::ImageTokens(const torch::Tensor& coarse_map) const
 }
 
 CoarseTokens InferenceModel::TransformImageTokens(const torch::Tensor& tokens0,
-                                                  const torch::Tensor& tokens1, GridSize grid0,
+                                                  const torch::Tensor& tokens1,
+                                                  const torch::Tensor& mask0,
+                                                  const torch::Tensor& mask1, GridSize grid0,
                                                   GridSize grid1) const {
   if (tokens0.dim() != 3 || tokens0.size(1) != grid0.tokens() || tokens1.dim() != 3 ||
       tokens1.size(1) != grid1.tokens()) {
     throw std::invalid_argument("TransformImageTokens: tokens [B, N, C] must match their grids");
   }
+  torch::NoGradGuard no_grad;
   CoarseTokens t;
   t.grid0 = grid0;
   t.grid1 = grid1;
-  std::tie(t.f0, t.f1) =
-      coarse_->Forward(tokens0, tokens1, {}, {}, grid0, grid1, coarse_->LeadingSelfLayers());
+  t.mask0 = FlatMask(mask0);
+  t.mask1 = FlatMask(mask1);
+  std::tie(t.f0, t.f1) = coarse_->Forward(tokens0, tokens1, t.mask0, t.mask1, grid0, grid1,
+                                          coarse_->LeadingSelfLayers());
   return t;
 }
 
@@ -501,14 +512,11 @@ CoarseTokens InferenceModel::TransformCoarse(const torch::Tensor& coarse0,
                                              const torch::Tensor& mask0,
                                              const torch::Tensor& mask1) const {
   torch::NoGradGuard no_grad;
-  const auto flat_mask = [](const torch::Tensor& m) {
-    return m.defined() ? m.flatten(1).to(torch::kBool) : torch::Tensor();
-  };
   CoarseTokens t;
   t.grid0 = {coarse0.size(2), coarse0.size(3)};
   t.grid1 = {coarse1.size(2), coarse1.size(3)};
-  t.mask0 = flat_mask(mask0);
-  t.mask1 = flat_mask(mask1);
+  t.mask0 = FlatMask(mask0);
+  t.mask1 = FlatMask(mask1);
   std::tie(t.f0, t.f1) =
       coarse_->Forward(TokensOf(coarse0), TokensOf(coarse1), t.mask0, t.mask1, t.grid0, t.grid1);
   return t;
@@ -569,14 +577,13 @@ MatchOutput InferenceModel::MatchFeatures(const BackboneFeatures& feats0,
   return out;
 }
 
-MatchOutput InferenceModel::MatchImageTokens(const BackboneFeatures& feats0,
-                                             const BackboneFeatures& feats1,
-                                             const torch::Tensor& tokens0,
-                                             const torch::Tensor& tokens1) const {
+MatchOutput InferenceModel::MatchImageTokens(
+    const BackboneFeatures& feats0, const BackboneFeatures& feats1, const torch::Tensor& tokens0,
+    const torch::Tensor& tokens1, const torch::Tensor& mask0, const torch::Tensor& mask1) const {
   torch::NoGradGuard no_grad;
-  const CoarseTokens tokens =
-      TransformImageTokens(tokens0, tokens1, {feats0.coarse.size(2), feats0.coarse.size(3)},
-                           {feats1.coarse.size(2), feats1.coarse.size(3)});
+  const CoarseTokens tokens = TransformImageTokens(tokens0, tokens1, mask0, mask1,
+                                                   {feats0.coarse.size(2), feats0.coarse.size(3)},
+                                                   {feats1.coarse.size(2), feats1.coarse.size(3)});
   MatchOutput out;
   RefineFine(feats0.fine, feats1.fine, tokens, MatchCoarse(tokens), out);
   return out;

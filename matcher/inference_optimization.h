@@ -43,6 +43,9 @@ struct InferenceOptions {
   // loflat_bench --weights). All-bf16 is measured by loflat_bench (path bf16all).
   bool bf16_coarse_transformer = true;
   bool bf16_fine_stage = true;
+  // The coarse similarity's product (float32 accumulation and output; the dual-softmax
+  // reductions stay float32): sets matching.bf16_similarity.
+  bool bf16_matching = true;
   bool float32_fine_head = true;
   // The stem (1-channel 7x7 convolution, under 1% of the work) always reads the image in
   // float32: bf16 cannot hold 8-bit grey levels exactly.
@@ -129,9 +132,12 @@ class InferenceModel {
   // For SfM, where an image takes part in many pairs: its coarse tokens through the position
   // encoding and the coarse transformer's leading self layers, which depend on this image alone
   // (one of loflat's eight layers), [1, N, C] float32. The pair's transformer then continues
-  // from them: the same result as TransformCoarse for images that the pair leaves unpadded.
+  // from them: the same result as TransformCoarse. On a padded pair the tokens come zero-padded
+  // to the pair's grid with the masks (as TransformCoarse's): masked attention and the masked
+  // depth-wise branch make the valid tokens independent of the padding.
   torch::Tensor ImageTokens(const torch::Tensor& coarse_map) const;
   CoarseTokens TransformImageTokens(const torch::Tensor& tokens0, const torch::Tensor& tokens1,
+                                    const torch::Tensor& mask0, const torch::Tensor& mask1,
                                     GridSize grid0, GridSize grid1) const;
 
   void RefineFine(const torch::Tensor& fine0, const torch::Tensor& fine1,
@@ -139,9 +145,10 @@ class InferenceModel {
   // All stages; out.conf_matrix is left undefined (never materialised).
   MatchOutput MatchFeatures(const BackboneFeatures& feats0, const BackboneFeatures& feats1,
                             const torch::Tensor& mask0, const torch::Tensor& mask1) const;
-  // The same from two unpadded images' ImageTokens.
+  // The same from the images' ImageTokens (padded as the features, masks as MatchFeatures').
   MatchOutput MatchImageTokens(const BackboneFeatures& feats0, const BackboneFeatures& feats1,
-                               const torch::Tensor& tokens0, const torch::Tensor& tokens1) const;
+                               const torch::Tensor& tokens0, const torch::Tensor& tokens1,
+                               const torch::Tensor& mask0, const torch::Tensor& mask1) const;
 
  private:
   torch::Tensor TokensOf(const torch::Tensor& coarse_map) const;  // position encoding, rows

@@ -140,12 +140,12 @@ TEST_P(FastPathPreset, PerImageLeadingSelfLayersThenThePairEqualTheReference) {
   const GridSize grid{6, 8};
   const torch::Tensor t0 = fast.ImageTokens(c0), t1 = fast.ImageTokens(c1);
   EXPECT_EQ(t0.sizes(), (std::vector<int64_t>{1, 48, c}));
-  const CoarseTokens actual = fast.TransformImageTokens(t0, t1, grid, grid);
+  const CoarseTokens actual = fast.TransformImageTokens(t0, t1, {}, {}, grid, grid);
   EXPECT_LT(MaxRelError(actual.f0, expected.f0), 1e-4);
   EXPECT_LT(MaxRelError(actual.f1, expected.f1), 1e-4);
   // The per-image part is a part: its tokens are not yet the pair's.
   EXPECT_GT(MaxRelError(t0, expected.f0), 1e-2);
-  EXPECT_THROW(fast.TransformImageTokens(t0, t1, {5, 8}, grid), std::invalid_argument);
+  EXPECT_THROW(fast.TransformImageTokens(t0, t1, {}, {}, {5, 8}, grid), std::invalid_argument);
 }
 
 TEST_P(FastPathPreset, WholePipelineGivesTheReferenceMatches) {

@@ -40,9 +40,9 @@ torch::Tensor FusedLinearAttention(const torch::Tensor& q, const torch::Tensor& 
 
 // FusedLinearAttention of elu(q) + 1 and elu(k) + 1 (LoFTR's linear attention, the fine stage)
 // straight from the products' rows: q, k, v float32 or bf16 with a unit channel stride (slices
-// of a fused product included), no masks. Per (batch element, head) the slices go into L1
-// buffers, through the feature map and the sums, and out in `out_type` (float32 or bf16): the
-// fine stage's thousands of 25-token windows make it memory-bound, and the separate feature
+// of a fused product included), no masks. Per batch element (a window) the rows go into L1
+// buffers, through the feature map and each head's sums, and out in `out_type` (float32 or bf16):
+// the fine stage's thousands of 25-token windows make it memory-bound, and the separate feature
 // maps and conversions wrote and read each of its tensors three more times.
 torch::Tensor FusedEluLinearAttention(const torch::Tensor& q, const torch::Tensor& k,
                                       const torch::Tensor& v, int64_t heads,

@@ -74,8 +74,9 @@ TEST_P(EndToEnd, HomographicPairThroughTheWholeModel) {
 
 INSTANTIATE_TEST_SUITE_P(Presets, EndToEnd, ::testing::Values("loflat", "loflat-s", "loftr"));
 
-// Images of one size match from their per-image coarse tokens (the fast path's cache); without
-// those tokens PairMatcher runs the whole transformer on the pair. Both give the same matches.
+// Pairs match from their images' coarse tokens (the fast path's per-image cache, zero-padded on
+// a padded pair); without those tokens PairMatcher runs the whole transformer on the pair. Both
+// give the same matches, for images of one size and of two.
 TEST(EndToEnd, PerImageCoarseTokensGiveThePairsMatches) {
   torch::manual_seed(2);
   PairMatcherOptions options;
@@ -84,22 +85,29 @@ TEST(EndToEnd, PerImageCoarseTokensGiveThePairsMatches) {
   options.precision = Precision::kFloat32;
   PairMatcher matcher(LoflatModel(ModelConfig::Preset("loflat-s")), options);
   const HomographyPair pair = SyntheticPair({256, 192}, 5);
-  const ImageFeatures a = matcher.Extract(pair.image0), b = matcher.Extract(pair.image1);
-  ASSERT_TRUE(a.coarse_tokens.defined() && b.coarse_tokens.defined());
-  EXPECT_EQ(FeatureBytes(a) - FeatureBytes(ImageFeatures{a.maps, a.transform, a.image, {}}),
-            a.coarse_tokens.numel() * 4);
-  const std::vector<PointMatch> cached = matcher.Match(a, b);
-  const std::vector<PointMatch> whole =
-      matcher.Match(ImageFeatures{a.maps, a.transform, a.image, {}},
-                    ImageFeatures{b.maps, b.transform, b.image, {}});
-  ASSERT_GT(whole.size(), 10u);
-  ASSERT_EQ(cached.size(), whole.size());
-  for (size_t k = 0; k < whole.size(); ++k) {
-    EXPECT_NEAR(cached[k].x0, whole[k].x0, 1e-3);
-    EXPECT_NEAR(cached[k].y0, whole[k].y0, 1e-3);
-    EXPECT_NEAR(cached[k].x1, whole[k].x1, 1e-3);
-    EXPECT_NEAR(cached[k].y1, whole[k].y1, 1e-3);
-    EXPECT_NEAR(cached[k].confidence, whole[k].confidence, 1e-4);
+  const cv::Mat cropped = pair.image1(cv::Rect(16, 8, 200, 160)).clone();
+  for (const cv::Mat& second : {pair.image1, cropped}) {
+    const ImageFeatures a = matcher.Extract(pair.image0), b = matcher.Extract(second);
+    ASSERT_TRUE(a.coarse_tokens.defined() && b.coarse_tokens.defined());
+    const auto without_tokens = [](const ImageFeatures& f) {
+      return ImageFeatures{f.maps, f.transform, f.image, {}};
+    };
+    EXPECT_EQ(FeatureBytes(a) - FeatureBytes(without_tokens(a)), a.coarse_tokens.numel() * 4);
+    for (const bool swap : {false, true}) {
+      const ImageFeatures& x = swap ? b : a;
+      const ImageFeatures& y = swap ? a : b;
+      const std::vector<PointMatch> cached = matcher.Match(x, y);
+      const std::vector<PointMatch> whole = matcher.Match(without_tokens(x), without_tokens(y));
+      ASSERT_GT(whole.size(), 10u);
+      ASSERT_EQ(cached.size(), whole.size()) << second.cols << " px wide, swap " << swap;
+      for (size_t k = 0; k < whole.size(); ++k) {
+        EXPECT_NEAR(cached[k].x0, whole[k].x0, 1e-3);
+        EXPECT_NEAR(cached[k].y0, whole[k].y0, 1e-3);
+        EXPECT_NEAR(cached[k].x1, whole[k].x1, 1e-3);
+        EXPECT_NEAR(cached[k].y1, whole[k].y1, 1e-3);
+        EXPECT_NEAR(cached[k].confidence, whole[k].confidence, 1e-4);
+      }
+    }
   }
 }
 

@@ -1,8 +1,16 @@
 #include "matcher/matrix_product.h"
 
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "matcher/bf16_conversion.h"
+
+// Exported by libdnnl2 (DNNL_API, oneDNN 2.x: row-major C := alpha op(A) op(B) + beta C; the
+// bf16 arguments are dnnl's bfloat16_t, a 16-bit value) but not declared by its 2.6 headers.
+extern "C" int dnnl_gemm_bf16bf16f32(char transa, char transb, int64_t m, int64_t n, int64_t k,
+                                     float alpha, const uint16_t* a, int64_t lda, const uint16_t* b,
+                                     int64_t ldb, float beta, float* c, int64_t ldc);
 
 namespace loflat {
 
@@ -28,6 +36,26 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
 
 torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w) {
   return ToFloat32(ProductInWeightType(x, w));
+}
+
+torch::Tensor ProductBf16ToFloat32(const torch::Tensor& a_in, const torch::Tensor& b_in) {
+  if (a_in.dim() != 2 || b_in.dim() != 2 || a_in.size(1) != b_in.size(1)) {
+    throw std::invalid_argument("ProductBf16ToFloat32: expected a [M, K] and b [N, K]");
+  }
+  const torch::Tensor a = a_in.to(torch::kBFloat16).contiguous();
+  const torch::Tensor b = b_in.to(torch::kBFloat16).contiguous();
+  const int64_t m = a.size(0), n = b.size(0), k = a.size(1);
+  torch::Tensor c = torch::empty({m, n}, a.options().dtype(torch::kFloat32));
+  if (m == 0 || n == 0) return c;
+  if (k == 0) return c.zero_();
+  const int status = dnnl_gemm_bf16bf16f32(
+      'N', 'T', m, n, k, 1.0f, static_cast<const uint16_t*>(a.data_ptr()), k,
+      static_cast<const uint16_t*>(b.data_ptr()), k, 0.0f, c.data_ptr<float>(), n);
+  if (status != 0) {
+    throw std::runtime_error("oneDNN gemm_bf16bf16f32 failed (status " + std::to_string(status) +
+                             ")");
+  }
+  return c;
 }
 
 }  // namespace loflat

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <tuple>
+
 namespace loflat {
 namespace {
 
@@ -38,6 +40,31 @@ TEST(MatrixProduct, InWeightTypeKeepsTheProductsDtype) {
   EXPECT_EQ(ProductInWeightType(x, wf).scalar_type(), torch::kFloat32);
   EXPECT_TRUE(torch::equal(ProductInWeightType(x, wf), Product(x, wf)));
   EXPECT_EQ(ProductInWeightType(torch::empty({0, 16}), wb).scalar_type(), torch::kBFloat16);
+}
+
+// The bf16 similarity: float32 sums of the bf16-rounded inputs' exact products, so against the
+// float64 product of the rounded inputs it is off by float32 accumulation only (a bf16 result
+// would be off by up to 2^-9 of each value). Odd sizes, bf16 inputs as they are, bad shapes.
+TEST(MatrixProduct, Bf16ToFloat32IsTheProductOfTheRoundedInputs) {
+  torch::manual_seed(23);
+  for (const auto& [m, n, k] : {std::tuple<int64_t, int64_t, int64_t>{37, 53, 128}, {1, 7, 3}}) {
+    const torch::Tensor a = torch::randn({m, k}), b = torch::randn({n, k});
+    const torch::Tensor exact = torch::matmul(a.to(torch::kBFloat16).to(torch::kFloat64),
+                                              b.to(torch::kBFloat16).to(torch::kFloat64).t());
+    const torch::Tensor c = ProductBf16ToFloat32(a, b);
+    EXPECT_EQ(c.scalar_type(), torch::kFloat32);
+    EXPECT_EQ(c.sizes(), (std::vector<int64_t>{m, n}));
+    EXPECT_LT((c.to(torch::kFloat64) - exact).abs().max().item<double>(),
+              1e-5 * exact.abs().max().item<double>());
+    EXPECT_TRUE(
+        torch::equal(ProductBf16ToFloat32(a.to(torch::kBFloat16), b.to(torch::kBFloat16)), c));
+  }
+  EXPECT_EQ(ProductBf16ToFloat32(torch::empty({0, 8}), torch::randn({4, 8})).sizes(),
+            (std::vector<int64_t>{0, 4}));
+  EXPECT_THROW(ProductBf16ToFloat32(torch::randn({3, 8}), torch::randn({4, 7})),
+               std::invalid_argument);
+  EXPECT_THROW(ProductBf16ToFloat32(torch::randn({3, 8, 1}), torch::randn({4, 8})),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -31,6 +31,19 @@ std::pair<BackboneFeatures, torch::Tensor> PadFeatures(const BackboneFeatures& f
   return {padded, mask};
 }
 
+namespace {
+
+// An image's coarse tokens [1, h * w, C] zero-padded to `grid` as PadFeatures pads its maps.
+torch::Tensor PadTokens(const torch::Tensor& tokens, const BackboneFeatures& maps, GridSize grid) {
+  const int64_t h = maps.coarse.size(2), w = maps.coarse.size(3), c = tokens.size(2);
+  if (h == grid.height && w == grid.width) return tokens;
+  return F::pad(tokens.view({1, h, w, c}),
+                F::PadFuncOptions({0, 0, 0, grid.width - w, 0, grid.height - h}))
+      .reshape({1, grid.tokens(), c});
+}
+
+}  // namespace
+
 torch::Tensor PairMatcher::RefineImageOneEnds(const cv::Mat& image0, const cv::Mat& image1,
                                               const torch::Tensor& ends0,
                                               const torch::Tensor& ends1) {
@@ -92,16 +105,16 @@ ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name
 
 std::vector<PointMatch> PairMatcher::Match(const ImageFeatures& a, const ImageFeatures& b) {
   torch::NoGradGuard no_grad;
+  // One common grid, so that focused attention's DWConv adds at identical grid positions.
+  const GridSize grid{std::max(a.maps.coarse.size(2), b.maps.coarse.size(2)),
+                      std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
+  const auto [feats0, mask0] = PadFeatures(a.maps, grid);
+  const auto [feats1, mask1] = PadFeatures(b.maps, grid);
   MatchOutput out;
-  if (fast_ && a.coarse_tokens.defined() && b.coarse_tokens.defined() &&
-      a.maps.coarse.sizes() == b.maps.coarse.sizes()) {
-    out = fast_->MatchImageTokens(a.maps, b.maps, a.coarse_tokens, b.coarse_tokens);
+  if (fast_ && a.coarse_tokens.defined() && b.coarse_tokens.defined()) {
+    out = fast_->MatchImageTokens(feats0, feats1, PadTokens(a.coarse_tokens, a.maps, grid),
+                                  PadTokens(b.coarse_tokens, b.maps, grid), mask0, mask1);
   } else {
-    // One common grid, so that focused attention's DWConv adds at identical grid positions.
-    const GridSize grid{std::max(a.maps.coarse.size(2), b.maps.coarse.size(2)),
-                        std::max(a.maps.coarse.size(3), b.maps.coarse.size(3))};
-    const auto [feats0, mask0] = PadFeatures(a.maps, grid);
-    const auto [feats1, mask1] = PadFeatures(b.maps, grid);
     out = fast_ ? fast_->MatchFeatures(feats0, feats1, mask0, mask1)
                 : model_->MatchFeatures(feats0, feats1, mask0, mask1);
   }

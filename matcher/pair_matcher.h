@@ -24,7 +24,7 @@ struct ImageFeatures {
   ImageTransform transform;
   cv::Mat image;  // the model input, CV_32F in [0, 1]: what the match refinement correlates
   // Fast path: the coarse tokens through the transformer's leading self layers
-  // (InferenceModel::ImageTokens), used by the pairs that leave this image unpadded.
+  // (InferenceModel::ImageTokens), from which every pair of this image continues.
   torch::Tensor coarse_tokens;
 };
 

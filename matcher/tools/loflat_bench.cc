@@ -169,7 +169,7 @@ struct PathResult {
   std::string path;
   // Arithmetic of each stage, for the peak it is compared with.
   torch::ScalarType backbone_dtype = torch::kFloat32, transformer_dtype = torch::kFloat32,
-                    fine_dtype = torch::kFloat32;
+                    matching_dtype = torch::kFloat32, fine_dtype = torch::kFloat32;
   StageResult backbone, transformer, matching, fine;
   // Fast path: the part of `transformer` that depends on one image only (its leading self
   // layers, InferenceModel::ImageTokens), computed once per image in SfM; both images.
@@ -201,6 +201,7 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
     result.backbone_dtype = torch::kBFloat16;  // mostly; the fine head may stay float32
     if (options.bf16_coarse_transformer) result.transformer_dtype = torch::kBFloat16;
     if (options.bf16_fine_stage) result.fine_dtype = torch::kBFloat16;
+    if (options.bf16_matching) result.matching_dtype = torch::kBFloat16;
   }
   const int64_t cells = (images.size(2) / 8) * (images.size(3) / 8);
   const bool skip_matching =
@@ -223,7 +224,7 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
     const GridSize grid{c0.size(2), c0.size(3)};
     const double tc = TimeMs([&] {
       RECORD_USER_SCOPE("stage_coarse_transformer");
-      tokens = fast ? fast->TransformImageTokens(image_tokens0, image_tokens1, grid, grid)
+      tokens = fast ? fast->TransformImageTokens(image_tokens0, image_tokens1, {}, {}, grid, grid)
                     : model->TransformCoarse(c0, c1, {}, {});
     });
     double tm = 0;
@@ -292,9 +293,8 @@ void PrintResults(const std::vector<PathResult>& results, const Peaks& peaks, in
              name(r.backbone_dtype, "conv").c_str());
     PrintRow("coarse transformer", r.path, r.transformer, peaks.matmul.at(r.transformer_dtype),
              name(r.transformer_dtype, "matmul").c_str());
-    // Matching stays in float32 on every path: its similarities decide the matches.
-    PrintRow("coarse matching", r.path, r.matching, peaks.matmul.at(torch::kFloat32),
-             "fp32 matmul");
+    PrintRow("coarse matching", r.path, r.matching, peaks.matmul.at(r.matching_dtype),
+             name(r.matching_dtype, "matmul").c_str());
     PrintRow(fine, r.path, r.fine, peaks.matmul.at(r.fine_dtype),
              name(r.fine_dtype, "matmul").c_str());
   }

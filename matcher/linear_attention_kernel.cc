@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -151,8 +152,10 @@ LOFLAT_INLINE float Power(float r, float p) {
   return std::pow(r, p);
 }
 
-// phi_p of one token (see the header) in three sweeps: y with its squared norm and maximum, the
-// powers with their squared norm, the rescaling. The sums and the maximum run over kLanes
+// phi_p of one token (see the header). Mostly two sweeps: y with its squared norm, maximum and
+// the squared norm of y^p, then y^p rescaled (phi = ||y|| / ||y^p|| y^p). Where ||y^p||^2 over-
+// or underflows float32 (y beyond ~1e6 or all y below ~1e-7 for p = 3) the trainable model's
+// form takes over, (y / max y)^p, which cannot. The sums and the maximum run over kLanes
 // independent partial results, which the compiler vectorises (a single float accumulator is a
 // serial chain of adds without -ffast-math).
 template <typename T>
@@ -164,38 +167,40 @@ LOFLAT_INLINE void FocusedTokenBody(const T* __restrict x, const float* __restri
   for (int64_t j = 0; j < whole; j += kLanes) {
     for (int64_t u = 0; u < kLanes; ++u) {
       const float y = (std::max(LoadAsFloat(x, j + u), 0.0f) + kernel_eps) * inv_scale[j + u];
+      const float r = Power(y, p);
       out[j + u] = y;
       norm2[u] += y * y;
+      pnorm2[u] += r * r;
       peak[u] = peak[u] > y ? peak[u] : y;
     }
   }
   for (int64_t j = whole; j < c; ++j) {
     const float y = (std::max(LoadAsFloat(x, j), 0.0f) + kernel_eps) * inv_scale[j];
+    const float r = Power(y, p);
     out[j] = y;
     norm2[0] += y * y;
+    pnorm2[0] += r * r;
     peak[0] = std::max(peak[0], y);
   }
-  float max_y = 0.0f, sum_y2 = 0.0f;
+  float max_y = 0.0f, sum_y2 = 0.0f, sum_p2 = 0.0f;
   for (int64_t u = 0; u < kLanes; ++u) {
     max_y = std::max(max_y, peak[u]);
     sum_y2 += norm2[u];
+    sum_p2 += pnorm2[u];
+  }
+  if (sum_p2 >= std::numeric_limits<float>::min() && sum_p2 <= std::numeric_limits<float>::max()) {
+    const float f = std::sqrt(sum_y2) / std::sqrt(sum_p2);
+    for (int64_t j = 0; j < c; ++j) out[j] = Power(out[j], p) * f;
+    return;
   }
   const float inv_peak = 1.0f / max_y;
-  for (int64_t j = 0; j < whole; j += kLanes) {
-    for (int64_t u = 0; u < kLanes; ++u) {
-      const float r = Power(out[j + u] * inv_peak, p);
-      out[j + u] = r;
-      pnorm2[u] += r * r;
-    }
-  }
-  for (int64_t j = whole; j < c; ++j) {
+  float scaled_p2 = 0.0f;
+  for (int64_t j = 0; j < c; ++j) {
     const float r = Power(out[j] * inv_peak, p);
     out[j] = r;
-    pnorm2[0] += r * r;
+    scaled_p2 += r * r;
   }
-  float sum_p2 = 0.0f;
-  for (int64_t u = 0; u < kLanes; ++u) sum_p2 += pnorm2[u];
-  const float f = std::sqrt(sum_y2) / std::sqrt(sum_p2);
+  const float f = std::sqrt(sum_y2) / std::sqrt(scaled_p2);
   for (int64_t j = 0; j < c; ++j) out[j] *= f;
 }
 

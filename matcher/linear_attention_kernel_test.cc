@@ -299,6 +299,32 @@ TEST(FusedFocusedLinearAttentionTest, OtherPowersAndChannelCounts) {
   }
 }
 
+// Features whose ||y^p||^2 leaves float32's range (huge activations, or a large scale on
+// inactive channels) take the kernel's rescaled form and still equal the reference.
+TEST(FusedFocusedLinearAttentionTest, FeaturesBeyondFloatRangeOfTheirPowers) {
+  torch::manual_seed(16);
+  const int64_t c = 64;
+  const auto v = torch::randn({1, 20, c});
+  const LinearAttentionScales sc{torch::full({1}, 0.05), torch::full({1}, 0.05), 1.0, 1e-6};
+  struct Case {
+    const char* name;
+    torch::Tensor q, k, scale;
+  };
+  const auto x = torch::randn({1, 20, c});
+  for (const Case& t :
+       {Case{"huge", x * 1e7, torch::randn({1, 20, c}) * 1e7, torch::rand({c}) + 0.3},
+        Case{"tiny", -x.abs(), -torch::randn({1, 20, c}).abs(), torch::full({c}, 20.0)}}) {
+    const auto out = FusedFocusedLinearAttention(
+        t.q, t.k, v, 2, {t.scale, 3.0, FocusedLinearAttentionImpl::kKernelEps}, {}, {}, sc);
+    const auto ref = Reference(ReferenceFeatureMap(t.q, t.scale, 3.0, {}),
+                               ReferenceFeatureMap(t.k, t.scale, 3.0, {}), v, 2, sc);
+    EXPECT_TRUE(torch::isfinite(out).all().item<bool>()) << t.name;
+    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+              1e-5 * ref.abs().max().item<double>())
+        << t.name;
+  }
+}
+
 TEST(FusedFocusedLinearAttentionTest, RefusesBadArguments) {
   const auto x = torch::rand({2, 10, 32});
   const LinearAttentionScales sc{torch::ones({2}), torch::ones({2}), 1.0, 1e-6};

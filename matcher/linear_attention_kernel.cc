@@ -510,13 +510,18 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Te
   const auto out_scale = static_cast<float>(scales.out_scale);
   const auto eps = static_cast<float>(scales.eps);
 
-  // One task per batch element (window) with all its heads: its rows are read whole (q, k and v
-  // of a row are a few cache lines), where per-head tasks read 32-byte pieces of each row and
-  // waited on memory most of the time.
-  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * c));
-  at::parallel_for(0, batch, grain, [&](int64_t begin, int64_t end) {
+  // A task is a window with all its heads while windows are small (the fine stage: whole rows
+  // are read, where per-head tasks read 32-byte pieces of each row and waited on memory), else
+  // one (batch element, head): a long sequence's rows would not stay in cache, and a batch of one
+  // or two would leave cores idle (the loftr preset's coarse level ran 1.4x slower per window).
+  constexpr int64_t kWholeWindowFloats = 16384;
+  const bool whole = (s + l) * c <= kWholeWindowFloats && batch >= at::get_num_threads();
+  const int64_t task_heads = whole ? heads : 1, groups = heads / task_heads;
+  const int64_t width = task_heads * dh;  // channels of a task
+  const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * width * dh));
+  at::parallel_for(0, batch * groups, grain, [&](int64_t begin, int64_t end) {
     const auto n2 = static_cast<size_t>(dh * dh), n1 = static_cast<size_t>(dh);
-    const auto ns = static_cast<size_t>(s * c), nl = static_cast<size_t>(l * c);
+    const auto ns = static_cast<size_t>(s * width), nl = static_cast<size_t>(l * width);
     // kv, ksum, num, then the rows: k, v, q, out and the exponential's scratch.
     std::vector<float> buf(n2 + 2 * n1 + 2 * ns + 2 * nl + std::max(ns, nl));
     float* kv = buf.data();
@@ -527,25 +532,27 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Te
     float* qb = vb + ns;
     float* ob = qb + nl;
     float* scratch = ob + nl;
-    for (int64_t b = begin; b < end; ++b) {
-      Gather(kv_rows, b, 0, s, c, kb);
-      Gather(vv, b, 0, s, c, vb);
-      Gather(qv, b, 0, l, c, qb);
-      EluPlusOneInPlace(kb, s * c, scratch);
-      EluPlusOneInPlace(qb, l * c, scratch);
+    for (int64_t task = begin; task < end; ++task) {
+      const int64_t b = task / groups, first = task % groups * width;
+      Gather(kv_rows, b, first, s, width, kb);
+      Gather(vv, b, first, s, width, vb);
+      Gather(qv, b, first, l, width, qb);
+      EluPlusOneInPlace(kb, s * width, scratch);
+      EluPlusOneInPlace(qb, l * width, scratch);
       const float a = kvs[b], ks = kss[b];
-      for (int64_t h = 0; h < heads; ++h) {
+      for (int64_t h = 0; h < task_heads; ++h) {
         std::fill(kv, kv + n2, 0.0f);
         std::fill(ksum, ksum + n1, 0.0f);
-        AccumulateKv(kb + h * dh, c, vb + h * dh, c, s, dh, kv, ksum);
+        AccumulateKv(kb + h * dh, width, vb + h * dh, width, s, dh, kv, ksum);
         for (size_t i = 0; i < n2; ++i) kv[i] *= a;
         for (size_t i = 0; i < n1; ++i) ksum[i] *= ks;
-        ApplyKv(qb + h * dh, c, l, dh, kv, ksum, out_scale, eps, ob + h * dh, c, num);
+        ApplyKv(qb + h * dh, width, l, dh, kv, ksum, out_scale, eps, ob + h * dh, width, num);
       }
+      const int64_t at = b * l * c + first;
       if (out_bf16) {
-        ScatterRows(ob, l, c, static_cast<uint16_t*>(op) + b * l * c, c);
+        ScatterRows(ob, l, width, static_cast<uint16_t*>(op) + at, c);
       } else {
-        ScatterRows(ob, l, c, static_cast<float*>(op) + b * l * c, c);
+        ScatterRows(ob, l, width, static_cast<float*>(op) + at, c);
       }
     }
   });

@@ -162,19 +162,24 @@ torch::Tensor ReferenceFeatureMap(const torch::Tensor& x, const torch::Tensor& s
 
 TEST(FusedEluLinearAttentionTest, EqualsTheExplicitAttentionOfEluFeatures) {
   torch::manual_seed(14);
-  const auto sc = Scales(120, 1.0 / 25, 1.0, 25.0);
-  // Float32 inputs, both output types; 16- and 8-wide heads, and an odd width.
-  for (const int64_t heads : {4, 8, 5}) {
-    const int64_t c = heads == 5 ? 40 : 64;
-    const auto q = torch::randn({120, 25, c}), k = torch::randn({120, 25, c});
-    const auto v = torch::randn({120, 25, c});
-    const auto ref = Reference(torch::elu(q) + 1, torch::elu(k) + 1, v, heads, sc);
-    const auto out = FusedEluLinearAttention(q, k, v, heads, sc, torch::kFloat32);
-    EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-    EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-5) << heads;
-    const auto out16 = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
-    EXPECT_EQ(out16.scalar_type(), torch::kBFloat16);
-    EXPECT_TRUE(torch::equal(out16, out.to(torch::kBFloat16))) << heads;
+  // Float32 inputs, both output types; 16- and 8-wide heads, and an odd width. Many small
+  // windows (a task per window) and two long sequences (a task per head).
+  for (const auto& [batch, n] : {std::pair<int64_t, int64_t>{120, 25}, {2, 300}}) {
+    const auto sc = Scales(batch, 1.0 / n, 1.0, static_cast<double>(n));
+    for (const int64_t heads : {4, 8, 5}) {
+      const int64_t c = heads == 5 ? 40 : 64;
+      const auto q = torch::randn({batch, n, c}), k = torch::randn({batch, n, c});
+      const auto v = torch::randn({batch, n, c});
+      const auto ref = Reference(torch::elu(q) + 1, torch::elu(k) + 1, v, heads, sc);
+      const auto out = FusedEluLinearAttention(q, k, v, heads, sc, torch::kFloat32);
+      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                1e-5 * ref.abs().max().item<double>())
+          << heads << " heads, " << n << " tokens";
+      const auto out16 = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
+      EXPECT_EQ(out16.scalar_type(), torch::kBFloat16);
+      EXPECT_TRUE(torch::equal(out16, out.to(torch::kBFloat16))) << heads;
+    }
   }
 }
 

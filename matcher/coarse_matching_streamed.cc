@@ -58,7 +58,7 @@ class SimilarityBlocks {
 
  private:
   bool bf16_;
-  torch::Tensor f0_, f1_;  // f1 as Product filters in float32
+  torch::Tensor f0_, f1_;  // bf16 rows, or f0 as it is and f1 as float32 Product filters
   std::vector<Block> blocks_;
   bool cache_ = false;
   std::vector<torch::Tensor> cached_;

@@ -121,28 +121,14 @@ TEST_P(FastPathPreset, FastTransformerEqualsTheReference) {
     EXPECT_LT(MaxRelError(actual.f0, expected.f0), 1e-4);
     EXPECT_LT(MaxRelError(actual.f1, expected.f1), 1e-4);
   }
-}
-
-// SfM's split: each image's leading self layers computed alone, the rest per pair, against the
-// trainable model's whole transformer on the pair.
-TEST_P(FastPathPreset, PerImageLeadingSelfLayersThenThePairEqualTheReference) {
-  torch::manual_seed(5);
-  LoflatModel model(ModelConfig::Preset(GetParam()));
-  RandomiseFocusedAttention(*model, 4);
-  model->eval();
-  torch::NoGradGuard no_grad;
-  InferenceOptions options;
-  options.precision = Precision::kFloat32;
-  const InferenceModel fast(*model, options);
-  const int64_t c = model->config().coarse_dim();
-  const torch::Tensor c0 = torch::randn({1, c, 6, 8}), c1 = torch::randn({1, c, 6, 8});
+  // SfM's split: each image's leading self layers computed alone, the rest per pair.
   const CoarseTokens expected = model->TransformCoarse(c0, c1, {}, {});
   const GridSize grid{6, 8};
   const torch::Tensor t0 = fast.ImageTokens(c0), t1 = fast.ImageTokens(c1);
   EXPECT_EQ(t0.sizes(), (std::vector<int64_t>{1, 48, c}));
-  const CoarseTokens actual = fast.TransformImageTokens(t0, t1, {}, {}, grid, grid);
-  EXPECT_LT(MaxRelError(actual.f0, expected.f0), 1e-4);
-  EXPECT_LT(MaxRelError(actual.f1, expected.f1), 1e-4);
+  const CoarseTokens split = fast.TransformImageTokens(t0, t1, {}, {}, grid, grid);
+  EXPECT_LT(MaxRelError(split.f0, expected.f0), 1e-4);
+  EXPECT_LT(MaxRelError(split.f1, expected.f1), 1e-4);
   // The per-image part is a part: its tokens are not yet the pair's.
   EXPECT_GT(MaxRelError(t0, expected.f0), 1e-2);
   EXPECT_THROW(fast.TransformImageTokens(t0, t1, {}, {}, {5, 8}, grid), std::invalid_argument);

@@ -6,7 +6,9 @@ add_library(loflat_matcher
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
+  cpu_features.cc
   dual_softmax_kernel.cc
+  dual_softmax_kernel_avx512.cc
   encoder_layer.cc
   feature_transformer.cc
   fine_matching.cc

@@ -18,62 +18,65 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-// Rows per thread below which a block is not split.
-constexpr int64_t kGrainRows = 16;
-
-// Row blocks [begin, end) of one batch element.
-struct Block {
-  int64_t begin, end;
-};
-
-// The similarity of f0 [L, C] and f1 [S, C] in row blocks, kept between the passes when it fits.
-// In float32 each block is a Product (matrix_product.h) with f1 as the filters: oneDNN's 1x1
-// convolution ran it 1.9x faster than OpenBLAS's sgemm here (34 vs 64 ms for 4800 x 4800 x 256);
-// on the bf16 path a ProductBf16ToFloat32 of the rounded features.
-class SimilarityBlocks {
+// The similarity of f0 [L, C] and f1 [S, C] in row slabs [begin, end), each computed by the
+// thread that reduces it, into that thread's buffer: one GemmNT(Bf16) per slab. bf16 rounds the
+// features first (the products accumulate in float32).
+class SimilaritySlabs {
  public:
-  SimilarityBlocks(const torch::Tensor& f0, const torch::Tensor& f1,
-                   const StreamedMatchingOptions& options)
+  SimilaritySlabs(const torch::Tensor& f0, const torch::Tensor& f1,
+                  const StreamedMatchingOptions& options)
       : bf16_(options.bf16_similarity),
-        f0_(bf16_ ? f0.to(torch::kBFloat16).contiguous() : f0),
-        f1_(bf16_ ? f1.to(torch::kBFloat16).contiguous() : ProductWeight(f1, torch::kFloat32)) {
-    const int64_t rows = f0_.size(0), cols = f1_.size(0);
-    const int64_t step = std::max<int64_t>(1, options.block_elements / std::max<int64_t>(cols, 1));
-    for (int64_t r = 0; r < rows; r += step) blocks_.push_back({r, std::min(rows, r + step)});
-    cache_ = rows * cols * 4 <= options.cache_bytes;
-    if (cache_) cached_.resize(blocks_.size());
+        f0_(f0.to(bf16_ ? torch::kBFloat16 : torch::kFloat32).contiguous()),
+        f1_(f1.to(bf16_ ? torch::kBFloat16 : torch::kFloat32).contiguous()),
+        rows_(f0.size(0)),
+        cols_(f1.size(0)) {
+    // Slab count a multiple of the threads, so that they all get the same work.
+    const int64_t threads = at::get_num_threads();
+    const int64_t most = std::max<int64_t>(1, options.block_elements / cols_);
+    const int64_t rounds = (rows_ + threads * most - 1) / (threads * most);
+    slab_rows_ = std::max<int64_t>(1, (rows_ + threads * rounds - 1) / (threads * rounds));
   }
 
-  const std::vector<Block>& blocks() const { return blocks_; }
+  int64_t rows() const { return rows_; }
+  int64_t cols() const { return cols_; }
 
-  // Contiguous [end - begin, S] float block `index`.
-  torch::Tensor Get(size_t index) {
-    if (cache_ && cached_[index].defined()) return cached_[index];
-    const Block& b = blocks_[index];
-    const torch::Tensor rows = f0_.slice(0, b.begin, b.end);
-    torch::Tensor sim = bf16_ ? ProductBf16ToFloat32(rows, f1_) : Product(rows, f1_).contiguous();
-    if (cache_) cached_[index] = sim;
-    return sim;
+  // body(thread, begin, end, sim) for every slab, sim its [end - begin, S] floats; slabs shared
+  // among the intra-op threads.
+  template <typename Body>
+  void ForEach(const Body& body) const {
+    const int64_t slabs = (rows_ + slab_rows_ - 1) / slab_rows_;
+    at::parallel_for(0, slabs, 1, [&](int64_t first, int64_t last) {
+      torch::Tensor buffer = torch::empty({slab_rows_ * cols_});
+      float* sim = buffer.data_ptr<float>();
+      for (int64_t k = first; k < last; ++k) {
+        const int64_t begin = k * slab_rows_, end = std::min(rows_, begin + slab_rows_);
+        Compute(begin, end, sim);
+        body(at::get_thread_num(), begin, end, sim);
+      }
+    });
   }
 
  private:
+  void Compute(int64_t begin, int64_t end, float* out) const {
+    const int64_t channels = f0_.size(1);
+    if (bf16_) {
+      const auto* a = static_cast<const uint16_t*>(f0_.data_ptr());
+      GemmNTBf16(a + begin * channels, static_cast<const uint16_t*>(f1_.data_ptr()), end - begin,
+                 cols_, channels, out);
+    } else {
+      GemmNT(f0_.data_ptr<float>() + begin * channels, f1_.data_ptr<float>(), end - begin, cols_,
+             channels, out);
+    }
+  }
+
   bool bf16_;
-  torch::Tensor f0_, f1_;  // bf16 rows, or f0 as it is and f1 as float32 Product filters
-  std::vector<Block> blocks_;
-  bool cache_ = false;
-  std::vector<torch::Tensor> cached_;
+  torch::Tensor f0_, f1_;
+  int64_t rows_, cols_, slab_rows_ = 1;
 };
 
 // Per-thread rows of `count` floats, filled with `value`.
 torch::Tensor PerThread(int64_t count, float value) {
   return torch::full({at::get_num_threads(), count}, value);
-}
-
-// Runs body(thread, begin, end) over the rows of `block` on the intra-op threads.
-template <typename Body>
-void ForRows(const Block& block, const Body& body) {
-  at::parallel_for(0, block.end - block.begin, kGrainRows,
-                   [&](int64_t begin, int64_t end) { body(at::get_thread_num(), begin, end); });
 }
 
 // Rows and columns of one batch element that take part: padded tokens have -inf similarity to
@@ -90,58 +93,79 @@ Compacted Compact(const torch::Tensor& f, const torch::Tensor& mask) {
   return {f.index_select(0, index), index};
 }
 
-// The matches of one batch element, in original token indices, rows ascending.
-// Pass 1 over the blocks: the log-sum-exp of every row and, online, of every column.
 struct DualLse {
   torch::Tensor rows, cols;  // [rows], [cols]
 };
 
-DualLse LogSumExps(SimilarityBlocks& sims, int64_t rows, int64_t cols, torch::Tensor& scratch) {
+// Pass 1 over the slabs: the log-sum-exp of every row and, online, of every column; with
+// log_floor, also each thread's entries with row softmax above e^log_floor.
+DualLse LogSumExps(const SimilaritySlabs& sims, const float* log_floor,
+                   std::vector<std::vector<SimCandidate>>& candidates) {
   RECORD_FUNCTION("loflat::DualSoftmaxLse", std::vector<c10::IValue>());
-  const auto& blocks = sims.blocks();
-  const int64_t threads = scratch.size(0);
+  const int64_t rows = sims.rows(), cols = sims.cols(), threads = at::get_num_threads();
   DualLse lse{torch::empty({rows}), torch::empty({cols})};
   torch::Tensor col_max = PerThread(cols, kNegInf), col_sum = PerThread(cols, 0.0f);
+  torch::Tensor scratch = PerThread(2 * cols, 0.0f);
+  candidates.assign(threads, {});
   const auto state = [&](int64_t t) {
     return ColumnLseState{col_max[t].data_ptr<float>(), col_sum[t].data_ptr<float>()};
   };
-  for (size_t k = 0; k < blocks.size(); ++k) {
-    const torch::Tensor sim = sims.Get(k);
-    ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
-      AccumulateDualLse(sim.data_ptr<float>() + begin * cols, end - begin, cols,
-                        lse.rows.data_ptr<float>() + blocks[k].begin + begin, state(t),
-                        scratch[t].data_ptr<float>());
-    });
-  }
+  float* row_lse = lse.rows.data_ptr<float>();
+  sims.ForEach([&](int64_t t, int64_t begin, int64_t end, const float* sim) {
+    AccumulateDualLse(sim, end - begin, cols, row_lse + begin, state(t),
+                      scratch[t].data_ptr<float>());
+    if (log_floor)
+      RowCandidates(sim, end - begin, cols, row_lse + begin, *log_floor, begin, candidates[t]);
+  });
   for (int64_t t = 1; t < threads; ++t) MergeColumnLse(state(t), cols, state(0));
   FinishColumnLse(state(0), cols, lse.cols.data_ptr<float>());
   return lse;
 }
 
-// Pass 2: the row maxima of log P with their first columns, and the column maxima.
+// The row maxima of log P with their first columns, and the column maxima.
 struct LogConfidenceExtrema {
   torch::Tensor row_max, row_arg, col_max;  // [rows], [rows] long, [cols]
 };
 
-LogConfidenceExtrema Extrema(SimilarityBlocks& sims, const DualLse& lse, int64_t rows, int64_t cols,
-                             torch::Tensor& scratch) {
+// From the candidates: log P = 2 sim - lse_row - lse_col, as LogConfidenceMaxima computes it.
+// Rows without candidates get column -1.
+LogConfidenceExtrema CandidateExtrema(const std::vector<std::vector<SimCandidate>>& candidates,
+                                      const DualLse& lse) {
+  const int64_t rows = lse.rows.size(0), cols = lse.cols.size(0);
+  LogConfidenceExtrema out{torch::full({rows}, kNegInf), torch::full({rows}, -1, torch::kLong),
+                           torch::full({cols}, kNegInf)};
+  const float* row_lse = lse.rows.data_ptr<float>();
+  const float* col_lse = lse.cols.data_ptr<float>();
+  float* row_max = out.row_max.data_ptr<float>();
+  int64_t* row_arg = out.row_arg.data_ptr<int64_t>();
+  float* col_max = out.col_max.data_ptr<float>();
+  for (const auto& list : candidates) {
+    for (const SimCandidate& c : list) {
+      const float v = (2.0f * c.sim - col_lse[c.col]) - row_lse[c.row];
+      if (v > row_max[c.row] || (v == row_max[c.row] && c.col < row_arg[c.row])) {
+        row_max[c.row] = v;
+        row_arg[c.row] = c.col;
+      }
+      col_max[c.col] = std::max(col_max[c.col], v);
+    }
+  }
+  return out;
+}
+
+// Pass 2 over recomputed slabs, for thresholds too low for candidates: the same extrema over
+// every entry.
+LogConfidenceExtrema Extrema(const SimilaritySlabs& sims, const DualLse& lse) {
   RECORD_FUNCTION("loflat::DualSoftmaxMaxima", std::vector<c10::IValue>());
-  const auto& blocks = sims.blocks();
-  const int64_t threads = scratch.size(0);
+  const int64_t rows = sims.rows(), cols = sims.cols(), threads = at::get_num_threads();
   LogConfidenceExtrema out{torch::empty({rows}), torch::empty({rows}, torch::kLong),
                            torch::Tensor()};
-  torch::Tensor col_max = PerThread(cols, kNegInf);
-  for (size_t k = 0; k < blocks.size(); ++k) {
-    const torch::Tensor sim = sims.Get(k);
-    const int64_t first = blocks[k].begin;
-    ForRows(blocks[k], [&](int64_t t, int64_t begin, int64_t end) {
-      LogConfidenceMaxima(sim.data_ptr<float>() + begin * cols, end - begin, cols,
-                          lse.rows.data_ptr<float>() + first + begin, lse.cols.data_ptr<float>(),
-                          out.row_max.data_ptr<float>() + first + begin,
-                          out.row_arg.data_ptr<int64_t>() + first + begin,
-                          col_max[t].data_ptr<float>(), scratch[t].data_ptr<float>());
-    });
-  }
+  torch::Tensor col_max = PerThread(cols, kNegInf), scratch = PerThread(cols, 0.0f);
+  sims.ForEach([&](int64_t t, int64_t begin, int64_t end, const float* sim) {
+    LogConfidenceMaxima(sim, end - begin, cols, lse.rows.data_ptr<float>() + begin,
+                        lse.cols.data_ptr<float>(), out.row_max.data_ptr<float>() + begin,
+                        out.row_arg.data_ptr<int64_t>() + begin, col_max[t].data_ptr<float>(),
+                        scratch[t].data_ptr<float>());
+  });
   for (int64_t t = 1; t < threads; ++t) {
     MergeColumnMax(col_max[t].data_ptr<float>(), cols, col_max[0].data_ptr<float>());
   }
@@ -180,12 +204,15 @@ void MatchElement(const Compacted& c0, const Compacted& c1, const torch::Tensor&
                   const torch::Tensor& allowed1, const CoarseMatchingConfig& config,
                   const StreamedMatchingOptions& options, std::vector<int64_t>& i_out,
                   std::vector<int64_t>& j_out, std::vector<float>& conf_out) {
-  const int64_t rows = c0.f.size(0), cols = c1.f.size(0);
-  if (rows == 0 || cols == 0) return;
-  SimilarityBlocks sims(c0.f, c1.f, options);
-  torch::Tensor scratch = torch::empty({at::get_num_threads(), 2 * cols});
-  const DualLse lse = LogSumExps(sims, rows, cols, scratch);
-  const LogConfidenceExtrema extrema = Extrema(sims, lse, rows, cols, scratch);
+  if (c0.f.size(0) == 0 || c1.f.size(0) == 0) return;
+  const SimilaritySlabs sims(c0.f, c1.f, options);
+  // Candidates need row softmax > threshold; the margin covers the float rounding of P's factors.
+  const bool use_candidates = config.threshold >= kMinCandidateThreshold;
+  const float log_floor = static_cast<float>(std::log(config.threshold)) - 1e-3f;
+  std::vector<std::vector<SimCandidate>> candidates;
+  const DualLse lse = LogSumExps(sims, use_candidates ? &log_floor : nullptr, candidates);
+  const LogConfidenceExtrema extrema =
+      use_candidates ? CandidateExtrema(candidates, lse) : Extrema(sims, lse);
   ExtractMutual(extrema, c0, c1, allowed0, allowed1, config.threshold, i_out, j_out, conf_out);
 }
 

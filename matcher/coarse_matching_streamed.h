@@ -1,9 +1,13 @@
-// Dual-softmax coarse matching without the [L, S] confidence matrix: the similarity is computed in
-// row blocks and reduced to row and column log-sum-exps and maxima of log P, so that big images
-// (1600x1200: 30000^2 entries, 3.6 GB in float32) match in bounded memory. Two vectorised passes
-// over each block (dual_softmax_kernel.h) after its product; padded tokens are left out before
-// the product. Gives the matches of DualSoftmaxConfidence + ExtractCoarseMatches up to float32
-// rounding.
+// Dual-softmax coarse matching without the [L, S] confidence matrix: each thread computes the
+// similarity of its own row slabs (a few MB, cache-resident) and reduces them at once to row and
+// column log-sum-exps and to the few entries whose row softmax exceeds the threshold, so that big
+// images (1600x1200: 30000^2 entries, 3.6 GB in float32) match in bounded memory and the
+// similarity is never read back from memory. Those candidates decide the matches exactly: an
+// entry with P = softmax_row * softmax_col above the threshold has both factors above it, and so
+// has every entry that beats it in its row or column. Thresholds below kMinCandidateThreshold
+// (unbounded candidates) take a second pass over recomputed slabs instead. Padded tokens are left
+// out before the products. Gives the matches of DualSoftmaxConfidence + ExtractCoarseMatches up to
+// float32 rounding.
 #pragma once
 
 #include <torch/torch.h>
@@ -12,12 +16,13 @@
 
 namespace loflat {
 
+// Below this threshold the candidates of one row could number up to 1 / threshold.
+constexpr double kMinCandidateThreshold = 0.01;
+
 struct StreamedMatchingOptions {
-  // Similarity entries per block (rows * S); bounds the working memory at a few times this.
-  int64_t block_elements = int64_t{16} << 20;
-  // Similarity blocks are kept between the passes while L * S * 4 bytes stays below this; larger
-  // problems recompute them (two products instead of one).
-  int64_t cache_bytes = int64_t{512} << 20;
+  // Similarity entries per slab (rows * S), one slab per thread at a time: 1M (4 MB) kept the
+  // products within 5% of one whole-matrix product at 4800 x 4800 here.
+  int64_t block_elements = int64_t{1} << 20;
   // Similarity products from bf16 inputs with float32 accumulation and output
   // (ProductBf16ToFloat32); the reductions stay float32. Needs AVX512-BF16 to be fast.
   bool bf16_similarity = false;

@@ -27,7 +27,7 @@ CoarseMatches FullMatches(const torch::Tensor& f0, const torch::Tensor& f1, cons
   return ExtractCoarseMatches(conf, g0, g1, m0, m1, c.threshold, c.border_rm);
 }
 
-// Streamed == full for several block sizes, cached and recomputed; same order, same mconf.
+// Streamed == full for several slab sizes; same order, same mconf.
 void ExpectSameMatches(const torch::Tensor& f0, const torch::Tensor& f1, const torch::Tensor& m0,
                        const torch::Tensor& m1, GridSize g0, GridSize g1,
                        const CoarseMatchingConfig& c, int64_t min_matches,
@@ -36,19 +36,16 @@ void ExpectSameMatches(const torch::Tensor& f0, const torch::Tensor& f1, const t
   ASSERT_GE(full.size(), min_matches);
   const auto expected = MatchMap(full);
   for (const int64_t block_rows : {1, 3, 7, 1000}) {
-    for (const int64_t cache : {int64_t{0}, int64_t{1} << 30}) {
-      StreamedMatchingOptions options;
-      options.block_elements = block_rows * f1.size(1);
-      options.cache_bytes = cache;
-      options.bf16_similarity = bf16_similarity;
-      const CoarseMatches streamed = StreamedCoarseMatches(f0, f1, m0, m1, g0, g1, c, options);
-      ASSERT_EQ(streamed.size(), full.size()) << "block rows " << block_rows;
-      EXPECT_TRUE(torch::equal(streamed.b_ids, full.b_ids));
-      EXPECT_TRUE(torch::equal(streamed.i_ids, full.i_ids));
-      EXPECT_TRUE(torch::equal(streamed.j_ids, full.j_ids));
-      EXPECT_TRUE(torch::allclose(streamed.mconf, full.mconf.to(torch::kFloat32), 1e-4, 1e-6));
-      EXPECT_EQ(MatchMap(streamed).size(), expected.size());
-    }
+    StreamedMatchingOptions options;
+    options.block_elements = block_rows * f1.size(1);
+    options.bf16_similarity = bf16_similarity;
+    const CoarseMatches streamed = StreamedCoarseMatches(f0, f1, m0, m1, g0, g1, c, options);
+    ASSERT_EQ(streamed.size(), full.size()) << "block rows " << block_rows;
+    EXPECT_TRUE(torch::equal(streamed.b_ids, full.b_ids));
+    EXPECT_TRUE(torch::equal(streamed.i_ids, full.i_ids));
+    EXPECT_TRUE(torch::equal(streamed.j_ids, full.j_ids));
+    EXPECT_TRUE(torch::allclose(streamed.mconf, full.mconf.to(torch::kFloat32), 1e-4, 1e-6));
+    EXPECT_EQ(MatchMap(streamed).size(), expected.size());
   }
 }
 
@@ -58,11 +55,14 @@ TEST(StreamedCoarseMatching, RandomFeaturesGiveTheFullMatrixMatches) {
   const torch::Tensor f0 = torch::randn({2, g0.tokens(), 16}) * 4;
   const torch::Tensor f1 = torch::randn({2, g1.tokens(), 16}) * 4;
   CoarseMatchingConfig c;
-  c.threshold = 0.0;
-  c.border_rm = 1;
-  ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
-  c.border_rm = 0;
-  ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
+  // Threshold 0: the second pass over the slabs; 0.05: the candidates.
+  for (const double threshold : {0.0, 0.05}) {
+    c.threshold = threshold;
+    c.border_rm = 1;
+    ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
+    c.border_rm = 0;
+    ExpectSameMatches(f0, f1, {}, {}, g0, g1, c, 5);
+  }
 }
 
 // The bf16 similarity on features that bf16 holds exactly, with a power-of-two scale
@@ -77,8 +77,11 @@ TEST(StreamedCoarseMatching, Bf16SimilarityOfBf16FeaturesGivesTheFullMatrixMatch
   c.threshold = 0.0;
   c.border_rm = 1;
   c.temperature = 0.125;  // scale 1 / (16 * 0.125) = 1/2
-  ExpectSameMatches(f0.to(torch::kFloat32), f1.to(torch::kFloat32), {}, {}, g0, g1, c, 5,
-                    /*bf16_similarity=*/true);
+  for (const double threshold : {0.0, 0.05}) {
+    c.threshold = threshold;
+    ExpectSameMatches(f0.to(torch::kFloat32), f1.to(torch::kFloat32), {}, {}, g0, g1, c, 5,
+                      /*bf16_similarity=*/true);
+  }
 }
 
 // Image 1 holds a shifted, noisy copy of image 0: many confident planted matches; the default

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <limits>
 
+#include "matcher/dual_softmax_kernel_avx512.h"
 #include "matcher/kernel_multiversion.h"
 #include "matcher/lane_sum.h"
 
@@ -55,14 +56,9 @@ LOFLAT_INLINE float LaneMax(const float* __restrict x, int64_t n) {
   return *std::max_element(lanes, lanes + kLanes);
 }
 
-}  // namespace
-
-LOFLAT_MULTIVERSION void ExpInPlace(float* x, int64_t n) {
-  ExpBody(x, n);
-}
-
-LOFLAT_MULTIVERSION void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols,
-                                           float* row_lse, ColumnLseState columns, float* scratch) {
+LOFLAT_MULTIVERSION void PortableAccumulateDualLse(const float* sim, int64_t rows, int64_t cols,
+                                                   float* row_lse, ColumnLseState columns,
+                                                   float* scratch) {
   float* __restrict col_max = columns.max;
   float* __restrict col_sum = columns.sum;
   float* __restrict step_max = scratch;
@@ -93,6 +89,43 @@ LOFLAT_MULTIVERSION void AccumulateDualLse(const float* sim, int64_t rows, int64
       for (int64_t j = 0; j < cols; ++j) col_sum[j] += buf[j];
     }
   }
+}
+
+void PortableRowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
+                           float log_floor, int64_t first_row, std::vector<SimCandidate>& out) {
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* s = sim + r * cols;
+    const float floor = row_lse[r] + log_floor;
+    for (int64_t j = 0; j < cols; ++j) {
+      if (s[j] > floor) out.push_back({first_row + r, j, s[j]});
+    }
+  }
+}
+
+}  // namespace
+
+LOFLAT_MULTIVERSION void ExpInPlace(float* x, int64_t n) {
+  ExpBody(x, n);
+}
+
+void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
+                       ColumnLseState columns, float* scratch) {
+#if defined(__x86_64__)
+  if (ActiveKernelIsa() == KernelIsa::kAvx512) {
+    return avx512::AccumulateDualLse(sim, rows, cols, row_lse, columns, scratch);
+  }
+#endif
+  PortableAccumulateDualLse(sim, rows, cols, row_lse, columns, scratch);
+}
+
+void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
+                   float log_floor, int64_t first_row, std::vector<SimCandidate>& out) {
+#if defined(__x86_64__)
+  if (ActiveKernelIsa() == KernelIsa::kAvx512) {
+    return avx512::RowCandidates(sim, rows, cols, row_lse, log_floor, first_row, out);
+  }
+#endif
+  PortableRowCandidates(sim, rows, cols, row_lse, log_floor, first_row, out);
 }
 
 void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into) {

@@ -1,9 +1,15 @@
 // Vectorised passes of the dual-softmax coarse matching over a block of the similarity matrix
 // (`rows` x `cols` floats, row-major). Each call is single-threaded: callers split the rows among
-// threads, give each thread its own column state and merge those at the end.
+// threads, give each thread its own column state and merge those at the end. The two passes that
+// take nearly all the time (two exponentials per entry) have an AVX-512 variant, picked at run
+// time: GCC's vectorisation of the portable loops ran them 3x slower (9.5 vs 3.2 ms for 4800^2
+// entries, 2 threads). ActiveKernelIsa() (cpu_features.h) picks the variant.
 #pragma once
 
 #include <cstdint>
+#include <vector>
+
+#include "matcher/cpu_features.h"
 
 namespace loflat {
 
@@ -22,6 +28,17 @@ struct ColumnLseState {
 // 2 * cols floats.
 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
                        ColumnLseState columns, float* scratch);
+
+// An entry of the similarity, by row and column of the whole matrix.
+struct SimCandidate {
+  int64_t row, col;
+  float sim;
+};
+
+// Appends the entries with sim > row_lse_i + log_floor, in row-major order, rows numbered from
+// first_row: the entries whose row softmax exceeds e^log_floor.
+void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
+                   float log_floor, int64_t first_row, std::vector<SimCandidate>& out);
 
 // into = into + from (as log-sum-exps), column by column.
 void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into);

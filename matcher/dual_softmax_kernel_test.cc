@@ -58,19 +58,51 @@ void RunLse(const Sim& s, int64_t split, std::vector<float>& row_lse, std::vecto
 
 TEST(DualSoftmaxKernel, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
   // Sizes off the 16 lanes and the 16-row step; splits at 0 (one part empty) and inside.
-  for (const auto& [rows, cols] : {std::pair<int64_t, int64_t>{41, 37}, {16, 16}, {3, 70}}) {
-    const Sim s = RandomSim(rows, cols, 3 + rows);
-    const torch::Tensor sim64 = s.values.to(torch::kFloat64);
-    const torch::Tensor ref_rows = torch::logsumexp(sim64, 1),
-                        ref_cols = torch::logsumexp(sim64, 0);
-    for (const int64_t split : {int64_t{0}, rows / 2, rows - 1}) {
-      std::vector<float> row_lse, col_lse;
-      RunLse(s, split, row_lse, col_lse);
-      for (int64_t i = 0; i < rows; ++i)
-        ASSERT_NEAR(row_lse[i], ref_rows[i].item<double>(), 2e-5 * (1 + std::abs(row_lse[i])));
-      for (int64_t j = 0; j < cols; ++j)
-        ASSERT_NEAR(col_lse[j], ref_cols[j].item<double>(), 2e-5 * (1 + std::abs(col_lse[j])))
-            << "column " << j << ", split " << split;
+  for (const KernelIsa isa : AvailableKernelIsas()) {
+    const ScopedKernelIsa scoped(isa);
+    for (const auto& [rows, cols] : {std::pair<int64_t, int64_t>{41, 37}, {16, 16}, {3, 70}}) {
+      const Sim s = RandomSim(rows, cols, 3 + rows);
+      const torch::Tensor sim64 = s.values.to(torch::kFloat64);
+      const torch::Tensor ref_rows = torch::logsumexp(sim64, 1),
+                          ref_cols = torch::logsumexp(sim64, 0);
+      for (const int64_t split : {int64_t{0}, rows / 2, rows - 1}) {
+        std::vector<float> row_lse, col_lse;
+        RunLse(s, split, row_lse, col_lse);
+        for (int64_t i = 0; i < rows; ++i)
+          ASSERT_NEAR(row_lse[i], ref_rows[i].item<double>(), 2e-5 * (1 + std::abs(row_lse[i])));
+        for (int64_t j = 0; j < cols; ++j)
+          ASSERT_NEAR(col_lse[j], ref_cols[j].item<double>(), 2e-5 * (1 + std::abs(col_lse[j])))
+              << "column " << j << ", split " << split << ", " << ToString(isa);
+      }
+    }
+  }
+}
+
+TEST(DualSoftmaxKernel, RowCandidatesAreTheEntriesAboveTheRowFloor) {
+  const Sim s = RandomSim(19, 53, 21);  // 53 columns: three whole lanes and a tail
+  std::vector<float> row_lse, col_lse;
+  RunLse(s, 9, row_lse, col_lse);
+  const float log_floor = std::log(0.02f);
+  std::vector<SimCandidate> expected;
+  const float* sim = s.values.data_ptr<float>();
+  for (int64_t i = 0; i < s.rows; ++i) {
+    for (int64_t j = 0; j < s.cols; ++j) {
+      const float v = sim[i * s.cols + j];
+      if (v > row_lse[i] + log_floor) expected.push_back({100 + i, j, v});
+    }
+  }
+  ASSERT_GT(expected.size(), 10u);
+  ASSERT_LT(expected.size(), static_cast<size_t>(s.rows) * 50);  // at most 1 / 0.02 per row
+  for (const KernelIsa isa : AvailableKernelIsas()) {
+    const ScopedKernelIsa scoped(isa);
+    std::vector<SimCandidate> found = {{-1, -1, 0.0f}};  // appended to, not replaced
+    RowCandidates(sim, 7, s.cols, row_lse.data(), log_floor, 100, found);
+    RowCandidates(sim + 7 * s.cols, s.rows - 7, s.cols, row_lse.data() + 7, log_floor, 107, found);
+    ASSERT_EQ(found.size(), expected.size() + 1) << ToString(isa);
+    for (size_t k = 0; k < expected.size(); ++k) {
+      EXPECT_EQ(found[k + 1].row, expected[k].row);
+      EXPECT_EQ(found[k + 1].col, expected[k].col);
+      EXPECT_EQ(found[k + 1].sim, expected[k].sim);
     }
   }
 }

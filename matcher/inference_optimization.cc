@@ -1,7 +1,6 @@
 #include "matcher/inference_optimization.h"
 
 #include <ATen/Parallel.h>
-#include <cpuid.h>
 
 #include <cstdlib>
 #include <cstring>
@@ -9,6 +8,7 @@
 
 #include "matcher/add_relu_kernel.h"
 #include "matcher/bf16_conversion.h"
+#include "matcher/cpu_features.h"
 #include "matcher/fine_matching.h"
 #include "matcher/layer_norm_kernel.h"
 #include "matcher/linear_attention_kernel.h"
@@ -65,18 +65,6 @@ torch::Tensor DropTrivialMask(const torch::Tensor& mask) {
 }
 
 }  // namespace
-
-bool CpuHasAvx512Bf16() {
-  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
-  if (!__get_cpuid_count(1, 0, &eax, &ebx, &ecx, &edx) || !(ecx & (1u << 27))) return false;
-  // The OS must save the AVX-512 state (XCR0: SSE, AVX, opmask, ZMM_Hi256, Hi16_ZMM).
-  unsigned xcr0_lo = 0, xcr0_hi = 0;
-  __asm__("xgetbv" : "=a"(xcr0_lo), "=d"(xcr0_hi) : "c"(0));
-  if ((xcr0_lo & 0xE6u) != 0xE6u) return false;
-  if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx) || !(ebx & (1u << 16))) return false;
-  if (!__get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx)) return false;
-  return (eax & (1u << 5)) != 0;  // AVX512_BF16
-}
 
 std::string ToString(Precision precision) {
   switch (precision) {

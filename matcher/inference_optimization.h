@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "matcher/coarse_matching_streamed.h"
+#include "matcher/cpu_features.h"
 #include "matcher/loflat_model.h"
 
 namespace loflat {
@@ -24,9 +25,6 @@ enum class Precision {
   kBFloat16,  // convolutions and matrix products in bf16 (float32 accumulation); softmaxes,
               // normalisation and attention reductions stay in float32
 };
-
-// True when this CPU executes AVX512-BF16 instructions (cpuid, checked at run time).
-bool CpuHasAvx512Bf16();
 
 // kAuto -> kBFloat16 or kFloat32 as above; the environment variable LOFLAT_PRECISION (fp32, bf16,
 // auto) overrides kAuto only. Throws std::invalid_argument for kBFloat16 without CPU support.

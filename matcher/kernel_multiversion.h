@@ -13,3 +13,10 @@
 // Helpers inlined into each multiversioned caller, so that they are compiled for its instruction
 // set.
 #define LOFLAT_INLINE inline __attribute__((always_inline))
+
+// Kernels written with AVX-512 intrinsics (called only where CpuHasAvx512(), cpu_features.h), and
+// the helpers inlined into them.
+#if defined(__GNUC__) && defined(__x86_64__)
+#define LOFLAT_AVX512 __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl,fma")))
+#define LOFLAT_AVX512_INLINE LOFLAT_AVX512 inline __attribute__((always_inline))
+#endif

@@ -11,6 +11,10 @@
 extern "C" int dnnl_gemm_bf16bf16f32(char transa, char transb, int64_t m, int64_t n, int64_t k,
                                      float alpha, const uint16_t* a, int64_t lda, const uint16_t* b,
                                      int64_t ldb, float beta, float* c, int64_t ldc);
+// Declared by oneDNN's dnnl.h, which Debian's libdnnl2 does not ship (no -dev headers needed).
+extern "C" int dnnl_sgemm(char transa, char transb, int64_t m, int64_t n, int64_t k, float alpha,
+                          const float* a, int64_t lda, const float* b, int64_t ldb, float beta,
+                          float* c, int64_t ldc);
 
 namespace loflat {
 
@@ -48,14 +52,29 @@ torch::Tensor ProductBf16ToFloat32(const torch::Tensor& a_in, const torch::Tenso
   torch::Tensor c = torch::empty({m, n}, a.options().dtype(torch::kFloat32));
   if (m == 0 || n == 0) return c;
   if (k == 0) return c.zero_();
-  const int status = dnnl_gemm_bf16bf16f32(
-      'N', 'T', m, n, k, 1.0f, static_cast<const uint16_t*>(a.data_ptr()), k,
-      static_cast<const uint16_t*>(b.data_ptr()), k, 0.0f, c.data_ptr<float>(), n);
-  if (status != 0) {
-    throw std::runtime_error("oneDNN gemm_bf16bf16f32 failed (status " + std::to_string(status) +
-                             ")");
-  }
+  GemmNTBf16(static_cast<const uint16_t*>(a.data_ptr()), static_cast<const uint16_t*>(b.data_ptr()),
+             m, n, k, c.data_ptr<float>());
   return c;
+}
+
+namespace {
+
+void CheckGemm(int status, const char* name) {
+  if (status != 0) {
+    throw std::runtime_error(std::string("oneDNN ") + name + " failed (status " +
+                             std::to_string(status) + ")");
+  }
+}
+
+}  // namespace
+
+void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c) {
+  CheckGemm(dnnl_sgemm('N', 'T', m, n, k, 1.0f, a, k, b, k, 0.0f, c, n), "sgemm");
+}
+
+void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c) {
+  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, k, b, k, 0.0f, c, n),
+            "gemm_bf16bf16f32");
 }
 
 }  // namespace loflat

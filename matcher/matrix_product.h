@@ -28,4 +28,11 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
 // Throws std::invalid_argument for other shapes, std::runtime_error if oneDNN fails.
 torch::Tensor ProductBf16ToFloat32(const torch::Tensor& a, const torch::Tensor& b);
 
+// c [m, n] = a [m, k] b [n, k]^T, row-major and contiguous, by oneDNN's gemm: float32, and bf16
+// inputs (raw bits) with float32 accumulation and result. Inside a parallel region they run on
+// the calling thread, so that each thread can compute its own row blocks (the streamed matching).
+// Throw std::runtime_error if oneDNN fails.
+void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c);
+void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c);
+
 }  // namespace loflat

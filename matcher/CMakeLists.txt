@@ -18,6 +18,7 @@ add_library(loflat_matcher
   inference_optimization.cc
   layer_norm_kernel.cc
   linear_attention_kernel.cc
+  linear_attention_kernel_avx512.cc
   loflat_model.cc
   match_refinement.cc
   match_visualization.cc

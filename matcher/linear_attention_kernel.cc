@@ -12,8 +12,10 @@
 
 #include "matcher/bf16_bits.h"
 #include "matcher/bf16_conversion.h"
+#include "matcher/cpu_features.h"
 #include "matcher/dual_softmax_kernel.h"
 #include "matcher/kernel_multiversion.h"
+#include "matcher/linear_attention_kernel_avx512.h"
 
 namespace loflat {
 namespace {
@@ -53,11 +55,16 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
 // per-token loops bound by the store port).
 constexpr int64_t kTokenBlock = 4;
 
+// Tokens that FusedFocusedLinearAttention maps into its L1 buffer at a time (32 KB for C = 256):
+// every head's K V is loaded and stored once per block (the AVX-512 loops, 16 or 32 floats per
+// register, were bound by that with 4-token blocks).
+constexpr int64_t kMapBlock = 32;
+
 // kv[i][j] += sum_t k_t[i] v_t[j], ksum[i] += sum_t k_t[i] over s tokens.
 template <int64_t kDh>
-LOFLAT_INLINE void AccumulateKvBody(const float* k, int64_t k_stride, const float* v,
-                                    int64_t v_stride, int64_t s, int64_t dh_arg,
-                                    float* __restrict kv, float* __restrict ksum) {
+LOFLAT_INLINE void PortableAccumulateKvBody(const float* k, int64_t k_stride, const float* v,
+                                            int64_t v_stride, int64_t s, int64_t dh_arg,
+                                            float* __restrict kv, float* __restrict ksum) {
   const int64_t dh = kDh > 0 ? kDh : dh_arg;
   int64_t t = 0;
   if constexpr (kDh > 0) {
@@ -107,9 +114,9 @@ LOFLAT_INLINE float QueryKv(const float* qt, const float* kv, const float* ksum,
 
 // out_t = out_scale * (q_t kv) / (q_t . ksum + eps) over l tokens; num holds dh floats.
 template <int64_t kDh>
-LOFLAT_INLINE void ApplyKvBody(const float* q, int64_t q_stride, int64_t l, int64_t dh_arg,
-                               const float* kv, const float* ksum, float out_scale, float eps,
-                               float* out, int64_t out_stride, float* num) {
+LOFLAT_INLINE void PortableApplyKvBody(const float* q, int64_t q_stride, int64_t l, int64_t dh_arg,
+                                       const float* kv, const float* ksum, float out_scale,
+                                       float eps, float* out, int64_t out_stride, float* num) {
   const int64_t dh = kDh > 0 ? kDh : dh_arg;
   int64_t t = 0;
   if constexpr (kDh > 0) {
@@ -204,7 +211,9 @@ LOFLAT_INLINE void FocusedTokenBody(const T* __restrict x, const float* __restri
   for (int64_t j = 0; j < c; ++j) out[j] *= f;
 }
 
-// Feature maps read float32 or bf16 rows (a bf16 product's q and k slices) without a copy.
+// Feature maps read float32 or bf16 rows (a bf16 product's q and k slices) without a copy. (An
+// AVX-512 version of this map ran slower than GCC's vectorisation of it here: 5.0 vs 3.7 ms for
+// the loflat attention's q and k at 640x480.)
 LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, int64_t c,
                                       float kernel_eps, float p, float* out) {
   FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
@@ -212,6 +221,14 @@ LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, in
 LOFLAT_MULTIVERSION void FocusedToken(const uint16_t* x, const float* inv_scale, int64_t c,
                                       float kernel_eps, float p, float* out) {
   FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
+}
+
+bool Avx512Kernels() {
+#if defined(__GNUC__) && defined(__x86_64__)
+  return ActiveKernelIsa() == KernelIsa::kAvx512;
+#else
+  return false;
+#endif
 }
 
 // elu(x) + 1 of one token: e^x where x <= 0 (exactly elu + 1 there), x + 1 elsewhere.
@@ -224,11 +241,19 @@ LOFLAT_INLINE void EluTokenBody(const T* __restrict x, int64_t c, float* __restr
     out[j] = v > 0.0f ? v + 1.0f : out[j];
   }
 }
-LOFLAT_MULTIVERSION void EluToken(const float* x, int64_t c, float* out) {
+LOFLAT_MULTIVERSION void PortableEluToken(const float* x, int64_t c, float* out) {
   EluTokenBody(x, c, out);
 }
-LOFLAT_MULTIVERSION void EluToken(const uint16_t* x, int64_t c, float* out) {
+LOFLAT_MULTIVERSION void PortableEluToken(const uint16_t* x, int64_t c, float* out) {
   EluTokenBody(x, c, out);
+}
+
+template <typename T>
+void EluToken(const T* x, int64_t c, float* out) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (Avx512Kernels()) return avx512::EluToken(x, c, out);
+#endif
+  PortableEluToken(x, c, out);
 }
 
 // rows x width values at a row stride to / from a dense float32 block (the windowed attention's
@@ -265,11 +290,19 @@ LOFLAT_MULTIVERSION void ScatterRows(const float* src, int64_t rows, int64_t wid
 }
 
 // x <- elu(x) + 1 over a dense block; scratch holds n floats.
-LOFLAT_MULTIVERSION void EluPlusOneInPlace(float* __restrict x, int64_t n,
-                                           float* __restrict scratch) {
+LOFLAT_MULTIVERSION void PortableEluPlusOneInPlace(float* __restrict x, int64_t n,
+                                                   float* __restrict scratch) {
   for (int64_t i = 0; i < n; ++i) scratch[i] = std::min(x[i], 0.0f);
   ExpInPlace(scratch, n);
   for (int64_t i = 0; i < n; ++i) x[i] = x[i] > 0.0f ? x[i] + 1.0f : scratch[i];
+}
+
+void EluPlusOneInPlace(float* x, int64_t n, float* scratch) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  // In place: the AVX-512 map reads each vector before writing it.
+  if (Avx512Kernels()) return avx512::EluToken(x, n, x);
+#endif
+  PortableEluPlusOneInPlace(x, n, scratch);
 }
 
 // The backward of one (batch element, head): with n_t = q_t KV, d_t = q_t . ksum + eps and
@@ -382,16 +415,35 @@ LOFLAT_INLINE void BackwardHeadBody(
     Name##Any(LOFLAT_UNPAREN CALL);                    \
   }
 
-LOFLAT_HEAD_SIZE_VARIANTS(AccumulateKv,
+LOFLAT_HEAD_SIZE_VARIANTS(PortableAccumulateKv,
                           (const float* k, int64_t k_stride, const float* v, int64_t v_stride,
                            int64_t s, int64_t dh, float* kv, float* ksum),
                           (k, k_stride, v, v_stride, s, dh, kv, ksum))
 
-LOFLAT_HEAD_SIZE_VARIANTS(ApplyKv,
+LOFLAT_HEAD_SIZE_VARIANTS(PortableApplyKv,
                           (const float* q, int64_t q_stride, int64_t l, int64_t dh, const float* kv,
                            const float* ksum, float out_scale, float eps, float* out,
                            int64_t out_stride, float* num),
                           (q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num))
+
+// The AVX-512 loops where the CPU has them: for 16-wide heads (the fine stage; loflat-s) both,
+// for 32-wide ones the queries only (GCC's 32-wide K V accumulation ran as fast).
+void AccumulateKv(const float* k, int64_t k_stride, const float* v, int64_t v_stride, int64_t s,
+                  int64_t dh, float* kv, float* ksum) {
+  if (dh == 16 && Avx512Kernels()) {
+    return avx512::AccumulateKv16(k, k_stride, v, v_stride, s, kv, ksum);
+  }
+  PortableAccumulateKv(k, k_stride, v, v_stride, s, dh, kv, ksum);
+}
+
+void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh, const float* kv,
+             const float* ksum, float out_scale, float eps, float* out, int64_t out_stride,
+             float* num) {
+  if ((dh == 16 || dh == 32) && Avx512Kernels()) {
+    return avx512::ApplyKv(q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride);
+  }
+  PortableApplyKv(q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num);
+}
 
 #define LOFLAT_BACKWARD_ARGS                                                                   \
   (const float* __restrict q, int64_t q_stride, const float* __restrict k, int64_t k_stride,   \
@@ -790,16 +842,16 @@ torch::Tensor FusedFocusedLinearAttention(const torch::Tensor& q_in, const torch
   // batch element) stay in L1/L2 while the keys stream through once.
   const int64_t per_head = dh * dh + dh, per_batch = heads * per_head;
   const int64_t chunks =
-      std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), batch * s / (4 * kTokenBlock)));
+      std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), batch * s / (4 * kMapBlock)));
   std::vector<float> partial(static_cast<size_t>(chunks * batch * per_batch), 0.0f);
   at::parallel_for(0, chunks, 1, [&](int64_t chunk_begin, int64_t chunk_end) {
-    std::vector<float> phi(static_cast<size_t>(kTokenBlock * c));
+    std::vector<float> phi(static_cast<size_t>(kMapBlock * c));
     for (int64_t chunk = chunk_begin; chunk < chunk_end; ++chunk) {
       float* sums = partial.data() + chunk * batch * per_batch;
       const int64_t first = chunk * batch * s / chunks, last = (chunk + 1) * batch * s / chunks;
       for (int64_t token = first; token < last;) {
         const int64_t b = token / s, t = token % s;
-        const int64_t count = std::min({kTokenBlock, last - token, s - t});
+        const int64_t count = std::min({kMapBlock, last - token, s - t});
         map_rows(kv_rows, km, s, b, t, count, phi.data());
         const float* vt = vp + b * vb_stride + t * vt_stride;
         for (int64_t h = 0; h < heads; ++h) {
@@ -829,12 +881,12 @@ torch::Tensor FusedFocusedLinearAttention(const torch::Tensor& q_in, const torch
   float* op = out.data_ptr<float>();
   const auto out_scale = static_cast<float>(scales.out_scale);
   const auto eps = static_cast<float>(scales.eps);
-  const int64_t grain = std::max<int64_t>(kTokenBlock, 16384 / std::max<int64_t>(1, c));
+  const int64_t grain = std::max<int64_t>(kMapBlock, 16384 / std::max<int64_t>(1, c));
   at::parallel_for(0, batch * l, grain, [&](int64_t begin, int64_t end) {
-    std::vector<float> phi(static_cast<size_t>(kTokenBlock * c)), num(static_cast<size_t>(dh));
+    std::vector<float> phi(static_cast<size_t>(kMapBlock * c)), num(static_cast<size_t>(dh));
     for (int64_t token = begin; token < end;) {
       const int64_t b = token / l, t = token % l;
-      const int64_t count = std::min({kTokenBlock, end - token, l - t});
+      const int64_t count = std::min({kMapBlock, end - token, l - t});
       map_rows(qv, qm, l, b, t, count, phi.data());
       for (int64_t h = 0; h < heads; ++h) {
         const float* kv = totals.data() + b * per_batch + h * per_head;

@@ -6,6 +6,7 @@
 #include <tuple>
 
 #include "matcher/attention.h"
+#include "matcher/cpu_features.h"
 
 namespace loflat {
 namespace {
@@ -116,36 +117,42 @@ TEST(FusedLinearAttentionTest, ReadsStridedSlicesOfAFusedProduct) {
 
 // Autograd through the explicit float64 reference gives the gradients to compare with.
 TEST(FusedLinearAttentionTest, BackwardMatchesAutogradOfTheReference) {
-  torch::manual_seed(10);
-  // Head sizes 8 (general loops), 16 and 32 (compile-time specialisations), forward and backward.
-  for (const auto& [windows, heads] : {std::pair{true, 8}, std::pair{true, 4}, std::pair{true, 2},
-                                       std::pair{false, 8}, std::pair{false, 2}}) {
-    const int64_t b = windows ? 40 : 2, l = windows ? 25 : 37, s = windows ? 25 : 50;
-    const int64_t c = 64;
-    const auto q = torch::rand({b, l, c}), k = torch::rand({b, s, c});
-    const auto v = torch::randn({b, s, c}), g = torch::randn({b, l, c});
-    LinearAttentionScales sc;
-    sc.kv_scale = torch::rand({b}) + 0.01;
-    sc.k_scale = torch::rand({b}) + 0.01;
-    sc.out_scale = windows ? 1.0 : 3.0;
-    const auto q64 = q.to(torch::kFloat64).requires_grad_();
-    const auto k64 = k.to(torch::kFloat64).requires_grad_();
-    const auto v64 = v.to(torch::kFloat64).requires_grad_();
-    (Reference(q64, k64, v64, heads, sc) * g.to(torch::kFloat64)).sum().backward();
+  // Both kernel variants where the CPU has AVX-512.
+  for (const KernelIsa isa : AvailableKernelIsas()) {
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(10);
+    // Head sizes 8 (general loops), 16 and 32 (compile-time specialisations), forward and backward.
+    for (const auto& [windows, heads] : {std::pair{true, 8}, std::pair{true, 4}, std::pair{true, 2},
+                                         std::pair{false, 8}, std::pair{false, 2}}) {
+      const int64_t b = windows ? 40 : 2, l = windows ? 25 : 37, s = windows ? 25 : 50;
+      const int64_t c = 64;
+      const auto q = torch::rand({b, l, c}), k = torch::rand({b, s, c});
+      const auto v = torch::randn({b, s, c}), g = torch::randn({b, l, c});
+      LinearAttentionScales sc;
+      sc.kv_scale = torch::rand({b}) + 0.01;
+      sc.k_scale = torch::rand({b}) + 0.01;
+      sc.out_scale = windows ? 1.0 : 3.0;
+      const auto q64 = q.to(torch::kFloat64).requires_grad_();
+      const auto k64 = k.to(torch::kFloat64).requires_grad_();
+      const auto v64 = v.to(torch::kFloat64).requires_grad_();
+      (Reference(q64, k64, v64, heads, sc) * g.to(torch::kFloat64)).sum().backward();
 
-    const auto qg = q.clone().requires_grad_(), kg = k.clone().requires_grad_();
-    const auto vg = v.clone().requires_grad_();
-    const auto out = LinearAttentionWithGrad(qg, kg, vg, heads, sc);
-    EXPECT_LT((out.to(torch::kFloat64) - Reference(q, k, v, heads, sc)).abs().max().item<double>(),
-              1e-4);
-    (out * g).sum().backward();
-    for (const auto& [name, mine, ref] :
-         {std::tuple{"q", qg.grad(), q64.grad()}, std::tuple{"k", kg.grad(), k64.grad()},
-          std::tuple{"v", vg.grad(), v64.grad()}}) {
-      const double scale = ref.abs().max().item<double>();
-      EXPECT_GT(scale, 0.0);
-      EXPECT_LT((mine.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-4 * scale)
-          << name << (windows ? " windows, " : " long, ") << heads << " heads";
+      const auto qg = q.clone().requires_grad_(), kg = k.clone().requires_grad_();
+      const auto vg = v.clone().requires_grad_();
+      const auto out = LinearAttentionWithGrad(qg, kg, vg, heads, sc);
+      EXPECT_LT(
+          (out.to(torch::kFloat64) - Reference(q, k, v, heads, sc)).abs().max().item<double>(),
+          1e-4);
+      (out * g).sum().backward();
+      for (const auto& [name, mine, ref] :
+           {std::tuple{"q", qg.grad(), q64.grad()}, std::tuple{"k", kg.grad(), k64.grad()},
+            std::tuple{"v", vg.grad(), v64.grad()}}) {
+        const double scale = ref.abs().max().item<double>();
+        EXPECT_GT(scale, 0.0);
+        EXPECT_LT((mine.to(torch::kFloat64) - ref).abs().max().item<double>(), 1e-4 * scale)
+            << name << (windows ? " windows, " : " long, ") << heads << " heads";
+      }
     }
   }
 }
@@ -161,24 +168,29 @@ torch::Tensor ReferenceFeatureMap(const torch::Tensor& x, const torch::Tensor& s
 }
 
 TEST(FusedEluLinearAttentionTest, EqualsTheExplicitAttentionOfEluFeatures) {
-  torch::manual_seed(14);
-  // Float32 inputs, both output types; 16- and 8-wide heads, and an odd width. Many small
-  // windows (a task per window) and two long sequences (a task per head).
-  for (const auto& [batch, n] : {std::pair<int64_t, int64_t>{120, 25}, {2, 300}}) {
-    const auto sc = Scales(batch, 1.0 / n, 1.0, static_cast<double>(n));
-    for (const int64_t heads : {4, 8, 5}) {
-      const int64_t c = heads == 5 ? 40 : 64;
-      const auto q = torch::randn({batch, n, c}), k = torch::randn({batch, n, c});
-      const auto v = torch::randn({batch, n, c});
-      const auto ref = Reference(torch::elu(q) + 1, torch::elu(k) + 1, v, heads, sc);
-      const auto out = FusedEluLinearAttention(q, k, v, heads, sc, torch::kFloat32);
-      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
-                1e-5 * ref.abs().max().item<double>())
-          << heads << " heads, " << n << " tokens";
-      const auto out16 = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
-      EXPECT_EQ(out16.scalar_type(), torch::kBFloat16);
-      EXPECT_TRUE(torch::equal(out16, out.to(torch::kBFloat16))) << heads;
+  // Both kernel variants where the CPU has AVX-512.
+  for (const KernelIsa isa : AvailableKernelIsas()) {
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(14);
+    // Float32 inputs, both output types; 16- and 8-wide heads, and an odd width. Many small
+    // windows (a task per window) and two long sequences (a task per head).
+    for (const auto& [batch, n] : {std::pair<int64_t, int64_t>{120, 25}, {2, 300}}) {
+      const auto sc = Scales(batch, 1.0 / n, 1.0, static_cast<double>(n));
+      for (const int64_t heads : {4, 8, 5}) {
+        const int64_t c = heads == 5 ? 40 : 64;
+        const auto q = torch::randn({batch, n, c}), k = torch::randn({batch, n, c});
+        const auto v = torch::randn({batch, n, c});
+        const auto ref = Reference(torch::elu(q) + 1, torch::elu(k) + 1, v, heads, sc);
+        const auto out = FusedEluLinearAttention(q, k, v, heads, sc, torch::kFloat32);
+        EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+        EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                  1e-5 * ref.abs().max().item<double>())
+            << heads << " heads, " << n << " tokens";
+        const auto out16 = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
+        EXPECT_EQ(out16.scalar_type(), torch::kBFloat16);
+        EXPECT_TRUE(torch::equal(out16, out.to(torch::kBFloat16))) << heads;
+      }
     }
   }
 }
@@ -241,45 +253,50 @@ TEST(FusedEluFeatureMapTest, EqualsEluPlusOneInFloatAndBf16) {
 // multiple of the kernel's token blocks, l != s, masks, 32- and 16-wide heads, and bf16 slices of
 // one fused product read as their float values.
 TEST(FusedFocusedLinearAttentionTest, EqualsExplicitAttentionOfTheFocusedFeatures) {
-  torch::manual_seed(14);
-  for (const int64_t heads : {4, 8}) {
-    const int64_t c = 128, l = 61, s = 45;
-    const auto q = torch::randn({3, l, c}), k = torch::randn({3, s, c});
-    const auto v = torch::randn({3, s, c});
-    const auto scale = torch::rand({c}) + 0.3;
-    const auto q_mask = torch::rand({3, l}) > 0.3, kv_mask = torch::rand({3, s}) > 0.3;
-    for (const bool masked : {false, true}) {
-      const torch::Tensor qm = masked ? q_mask : torch::Tensor();
-      const torch::Tensor km = masked ? kv_mask : torch::Tensor();
-      const torch::Tensor count =
-          masked ? kv_mask.sum(1).to(torch::kFloat32) : torch::full({3}, static_cast<double>(s));
-      const LinearAttentionScales sc{1.0 / count, 1.0 / count, 1.0, 1e-6};
-      const torch::Tensor vm = masked ? v * kv_mask.unsqueeze(-1) : v;
-      const auto out = FusedFocusedLinearAttention(
-          q, k, vm, heads, {scale, 3.0, FocusedLinearAttentionImpl::kKernelEps}, qm, km, sc);
-      ASSERT_EQ(out.sizes(), q.sizes());
-      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-      const auto ref = Reference(ReferenceFeatureMap(q, scale, 3.0, qm),
-                                 ReferenceFeatureMap(k, scale, 3.0, km), vm, heads, sc);
-      EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
-                1e-5 * ref.abs().max().item<double>())
-          << heads << " heads" << (masked ? ", masked" : "");
-      if (masked) {
-        EXPECT_EQ((out * (~q_mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
+  // Both kernel variants where the CPU has AVX-512.
+  for (const KernelIsa isa : AvailableKernelIsas()) {
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(14);
+    for (const int64_t heads : {4, 8}) {
+      const int64_t c = 128, l = 61, s = 45;
+      const auto q = torch::randn({3, l, c}), k = torch::randn({3, s, c});
+      const auto v = torch::randn({3, s, c});
+      const auto scale = torch::rand({c}) + 0.3;
+      const auto q_mask = torch::rand({3, l}) > 0.3, kv_mask = torch::rand({3, s}) > 0.3;
+      for (const bool masked : {false, true}) {
+        const torch::Tensor qm = masked ? q_mask : torch::Tensor();
+        const torch::Tensor km = masked ? kv_mask : torch::Tensor();
+        const torch::Tensor count =
+            masked ? kv_mask.sum(1).to(torch::kFloat32) : torch::full({3}, static_cast<double>(s));
+        const LinearAttentionScales sc{1.0 / count, 1.0 / count, 1.0, 1e-6};
+        const torch::Tensor vm = masked ? v * kv_mask.unsqueeze(-1) : v;
+        const auto out = FusedFocusedLinearAttention(
+            q, k, vm, heads, {scale, 3.0, FocusedLinearAttentionImpl::kKernelEps}, qm, km, sc);
+        ASSERT_EQ(out.sizes(), q.sizes());
+        EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+        const auto ref = Reference(ReferenceFeatureMap(q, scale, 3.0, qm),
+                                   ReferenceFeatureMap(k, scale, 3.0, km), vm, heads, sc);
+        EXPECT_LT((out.to(torch::kFloat64) - ref).abs().max().item<double>(),
+                  1e-5 * ref.abs().max().item<double>())
+            << heads << " heads" << (masked ? ", masked" : "");
+        if (masked) {
+          EXPECT_EQ((out * (~q_mask).unsqueeze(-1)).abs().max().item<float>(), 0.0f);
+        }
       }
     }
+    // bf16 slices of one product (q, k, v and the MLP half, as the self layers' product).
+    const auto product = torch::randn({2, 50, 5 * 64}).to(torch::kBFloat16);
+    const auto q = product.narrow(2, 0, 64), k = product.narrow(2, 64, 64);
+    const auto v = product.narrow(2, 128, 64).to(torch::kFloat32);
+    const auto scale = torch::rand({64}) + 0.3;
+    const LinearAttentionScales sc{torch::full({2}, 0.02), torch::full({2}, 0.02), 1.0, 1e-6};
+    const FocusedFeatureMap map{scale, 3.0, 1e-6};
+    const auto out = FusedFocusedLinearAttention(q, k, v, 2, map, {}, {}, sc);
+    const auto widened = FusedFocusedLinearAttention(q.to(torch::kFloat32), k.to(torch::kFloat32),
+                                                     v, 2, map, {}, {}, sc);
+    EXPECT_LT((out - widened).abs().max().item<float>(), 1e-6 * widened.abs().max().item<float>());
   }
-  // bf16 slices of one product (q, k, v and the MLP half, as the self layers' product).
-  const auto product = torch::randn({2, 50, 5 * 64}).to(torch::kBFloat16);
-  const auto q = product.narrow(2, 0, 64), k = product.narrow(2, 64, 64);
-  const auto v = product.narrow(2, 128, 64).to(torch::kFloat32);
-  const auto scale = torch::rand({64}) + 0.3;
-  const LinearAttentionScales sc{torch::full({2}, 0.02), torch::full({2}, 0.02), 1.0, 1e-6};
-  const FocusedFeatureMap map{scale, 3.0, 1e-6};
-  const auto out = FusedFocusedLinearAttention(q, k, v, 2, map, {}, {}, sc);
-  const auto widened = FusedFocusedLinearAttention(q.to(torch::kFloat32), k.to(torch::kFloat32), v,
-                                                   2, map, {}, {}, sc);
-  EXPECT_LT((out - widened).abs().max().item<float>(), 1e-6 * widened.abs().max().item<float>());
 }
 
 // Other focusing factors, and channel counts off the feature map's 16 partial sums (its tail

@@ -1,0 +1,55 @@
+// Vector helpers for the AVX-512 kernels (*_avx512.cc): masks for row tails, float32 and bf16
+// loads, e^x. Inlined into their LOFLAT_AVX512 callers; include only from those files.
+#pragma once
+
+#if defined(__GNUC__) && defined(__x86_64__)
+
+// GCC 12's own intrinsics (_mm512_undefined_ps inside the masked loads and reductions) trip
+// -Wmaybe-uninitialized and -Wuninitialized.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#include <immintrin.h>
+
+#include <cstdint>
+
+#include "matcher/kernel_multiversion.h"
+
+namespace loflat::avx512 {
+
+constexpr int64_t kLanes = 16;
+
+// Lanes [j, j + 16) that lie inside n.
+LOFLAT_AVX512_INLINE __mmask16 Lanes(int64_t j, int64_t n) {
+  return n - j >= kLanes ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << (n - j)) - 1u);
+}
+
+// 16 values (the lanes in `in`, others 0) as float32.
+LOFLAT_AVX512_INLINE __m512 Load(const float* p, __mmask16 in) {
+  return _mm512_maskz_loadu_ps(in, p);
+}
+LOFLAT_AVX512_INLINE __m512 Load(const uint16_t* p, __mmask16 in) {
+  const __m512i wide = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(in, p));
+  return _mm512_castsi512_ps(_mm512_slli_epi32(wide, 16));
+}
+
+// e^x as 2^(x log2 e): k = round, 2^f for |f| <= 1/2 by Cephes' exp2f polynomial (about 2 ulp),
+// scaled by 2^k with vscalefps. Inputs below -87 give about e^-87 (as the portable ExpBody);
+// callers pass x <= 88.
+LOFLAT_AVX512_INLINE __m512 Exp(__m512 x) {
+  const __m512 t = _mm512_max_ps(_mm512_mul_ps(x, _mm512_set1_ps(1.44269504088896341f)),
+                                 _mm512_set1_ps(-125.0f));
+  const __m512 k = _mm512_roundscale_ps(t, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m512 f = _mm512_sub_ps(t, k);
+  __m512 p = _mm512_set1_ps(1.535336188319500e-4f);
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(1.339887440266574e-3f));
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(9.618437357674640e-3f));
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(5.550332471162809e-2f));
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(2.402264791363012e-1f));
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(6.931472028550421e-1f));
+  p = _mm512_fmadd_ps(p, f, _mm512_set1_ps(1.0f));
+  return _mm512_scalef_ps(p, k);
+}
+
+}  // namespace loflat::avx512
+
+#endif

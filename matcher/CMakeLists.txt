@@ -17,6 +17,7 @@ add_library(loflat_matcher
   image_preprocess.cc
   inference_optimization.cc
   layer_norm_kernel.cc
+  layer_norm_kernel_avx512.cc
   linear_attention_kernel.cc
   linear_attention_kernel_avx512.cc
   loflat_model.cc

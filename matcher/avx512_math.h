@@ -1,5 +1,5 @@
 // Vector helpers for the AVX-512 kernels (*_avx512.cc): masks for row tails, float32 and bf16
-// loads, e^x. Inlined into their LOFLAT_AVX512 callers; include only from those files.
+// loads and stores, e^x. Inlined into their LOFLAT_AVX512 callers; include only from those files.
 #pragma once
 
 #if defined(__GNUC__) && defined(__x86_64__)
@@ -30,6 +30,25 @@ LOFLAT_AVX512_INLINE __m512 Load(const float* p, __mmask16 in) {
 LOFLAT_AVX512_INLINE __m512 Load(const uint16_t* p, __mmask16 in) {
   const __m512i wide = _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(in, p));
   return _mm512_castsi512_ps(_mm512_slli_epi32(wide, 16));
+}
+
+// bf16 bits of v (in the low halves of the 32-bit lanes), rounded to nearest even with NaN as
+// the quiet NaN 0x7FC0: FloatToBf16Bits (bf16_bits.h).
+LOFLAT_AVX512_INLINE __m512i Bf16Bits(__m512 v) {
+  const __m512i bits = _mm512_castps_si512(v);
+  const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(bits, 16), _mm512_set1_epi32(1));
+  const __m512i rounded = _mm512_srli_epi32(
+      _mm512_add_epi32(bits, _mm512_add_epi32(odd, _mm512_set1_epi32(0x7FFF))), 16);
+  return _mm512_mask_mov_epi32(rounded, _mm512_cmp_ps_mask(v, v, _CMP_UNORD_Q),
+                               _mm512_set1_epi32(0x7FC0));
+}
+
+// Stores the lanes in `in`, as float32 or as bf16 (Bf16Bits).
+LOFLAT_AVX512_INLINE void Store(float* p, __mmask16 in, __m512 v) {
+  _mm512_mask_storeu_ps(p, in, v);
+}
+LOFLAT_AVX512_INLINE void Store(uint16_t* p, __mmask16 in, __m512 v) {
+  _mm256_mask_storeu_epi16(p, in, _mm512_cvtepi32_epi16(Bf16Bits(v)));
 }
 
 // e^x as 2^(x log2 e): k = round, 2^f for |f| <= 1/2 by Cephes' exp2f polynomial (about 2 ulp),

@@ -35,8 +35,7 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
       for (int64_t j = 0; j < cols; j += kLanes) {
         const __mmask16 in = Lanes(j, cols);
         const __m512 v = _mm512_mask_loadu_ps(neg_inf, in, s + j);
-        _mm512_mask_storeu_ps(step_max + j, in,
-                              _mm512_max_ps(_mm512_maskz_loadu_ps(in, step_max + j), v));
+        Store(step_max + j, in, _mm512_max_ps(Load(step_max + j, in), v));
         m = _mm512_max_ps(m, v);
       }
       row_max[r - r0] = _mm512_reduce_max_ps(m);
@@ -44,12 +43,11 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
     // The sums so far rescaled to the new maxima (from the initial -inf: e^-87 times 0).
     for (int64_t j = 0; j < cols; j += kLanes) {
       const __mmask16 in = Lanes(j, cols);
-      const __m512 old_max = _mm512_maskz_loadu_ps(in, col_max + j);
-      const __m512 new_max = _mm512_maskz_loadu_ps(in, step_max + j);
-      const __m512 sum = _mm512_maskz_loadu_ps(in, col_sum + j);
-      _mm512_mask_storeu_ps(col_sum + j, in,
-                            _mm512_mul_ps(sum, Exp(_mm512_sub_ps(old_max, new_max))));
-      _mm512_mask_storeu_ps(col_max + j, in, new_max);
+      const __m512 old_max = Load(col_max + j, in);
+      const __m512 new_max = Load(step_max + j, in);
+      const __m512 sum = Load(col_sum + j, in);
+      Store(col_sum + j, in, _mm512_mul_ps(sum, Exp(_mm512_sub_ps(old_max, new_max))));
+      Store(col_max + j, in, new_max);
     }
     for (int64_t r = r0; r < r1; ++r) {
       const float* s = sim + r * cols;
@@ -57,11 +55,10 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
       __m512 row_sum = _mm512_setzero_ps();
       for (int64_t j = 0; j < cols; j += kLanes) {
         const __mmask16 in = Lanes(j, cols);
-        const __m512 v = _mm512_maskz_loadu_ps(in, s + j);
+        const __m512 v = Load(s + j, in);
         row_sum = _mm512_mask_add_ps(row_sum, in, row_sum, Exp(_mm512_sub_ps(v, m)));
-        const __m512 c = Exp(_mm512_sub_ps(v, _mm512_maskz_loadu_ps(in, col_max + j)));
-        _mm512_mask_storeu_ps(col_sum + j, in,
-                              _mm512_add_ps(_mm512_maskz_loadu_ps(in, col_sum + j), c));
+        const __m512 c = Exp(_mm512_sub_ps(v, Load(col_max + j, in)));
+        Store(col_sum + j, in, _mm512_add_ps(Load(col_sum + j, in), c));
       }
       row_lse[r] = row_max[r - r0] + std::log(_mm512_reduce_add_ps(row_sum));
     }
@@ -76,8 +73,7 @@ LOFLAT_AVX512 void RowCandidates(const float* sim, int64_t rows, int64_t cols, c
     const __m512 floor = _mm512_set1_ps(row_lse[r] + log_floor);
     for (int64_t j = 0; j < cols; j += kLanes) {
       const __mmask16 in = Lanes(j, cols);
-      unsigned above =
-          _mm512_mask_cmp_ps_mask(in, _mm512_maskz_loadu_ps(in, s + j), floor, _CMP_GT_OQ);
+      unsigned above = _mm512_mask_cmp_ps_mask(in, Load(s + j, in), floor, _CMP_GT_OQ);
       while (above != 0) {
         const int64_t col = j + __builtin_ctz(above);
         out.push_back({first_row + r, col, s[col]});

@@ -11,8 +11,11 @@
 #include <vector>
 
 #include "matcher/bf16_bits.h"
+#include "matcher/cpu_features.h"
 #include "matcher/kernel_multiversion.h"
 #include "matcher/lane_sum.h"
+#include "matcher/layer_norm_kernel_avx512.h"
+#include "matcher/layer_norm_rows.h"
 #include "matcher/row_layout.h"
 
 namespace loflat {
@@ -61,22 +64,10 @@ LOFLAT_INLINE float SquaredDeviations(const float* __restrict x, int64_t c, floa
   return s;
 }
 
-struct RowArgs {
-  const void* x;
-  int64_t x_stride;
-  const void* residual;  // nullptr: none
-  int64_t residual_stride;
-  const float* weight;
-  const float* bias;
-  float eps;
-  void* out;
-  int64_t c;
-};
-
 // Rows [begin, end): two passes over a float row buffer (mean, then the squared deviations,
 // which is exact where E[x^2] - mean^2 cancels).
 template <typename In, typename Res, typename Out>
-LOFLAT_INLINE void NormaliseRowsBody(const RowArgs& a, int64_t begin, int64_t end, float* buf,
+LOFLAT_INLINE void NormaliseRowsBody(const LayerNormRows& a, int64_t begin, int64_t end, float* buf,
                                      float* res) {
   const int64_t c = a.c;
   const float inv_c = 1.0f / static_cast<float>(c);
@@ -93,10 +84,10 @@ LOFLAT_INLINE void NormaliseRowsBody(const RowArgs& a, int64_t begin, int64_t en
   }
 }
 
-#define LOFLAT_LAYER_NORM_VARIANT(Name, In, Res, Out)                                     \
-  LOFLAT_MULTIVERSION void Name(const RowArgs& a, int64_t begin, int64_t end, float* buf, \
-                                float* res) {                                             \
-    NormaliseRowsBody<In, Res, Out>(a, begin, end, buf, res);                             \
+#define LOFLAT_LAYER_NORM_VARIANT(Name, In, Res, Out)                                           \
+  LOFLAT_MULTIVERSION void Name(const LayerNormRows& a, int64_t begin, int64_t end, float* buf, \
+                                float* res) {                                                   \
+    NormaliseRowsBody<In, Res, Out>(a, begin, end, buf, res);                                   \
   }
 // Input dtype x residual dtype x output dtype (f: float32, b: bf16 bits).
 LOFLAT_LAYER_NORM_VARIANT(RowsFFF, float, float, float)
@@ -108,7 +99,7 @@ LOFLAT_LAYER_NORM_VARIANT(RowsBFB, uint16_t, float, uint16_t)
 LOFLAT_LAYER_NORM_VARIANT(RowsBBF, uint16_t, uint16_t, float)
 LOFLAT_LAYER_NORM_VARIANT(RowsBBB, uint16_t, uint16_t, uint16_t)
 
-using RowsFunction = void (*)(const RowArgs&, int64_t, int64_t, float*, float*);
+using RowsFunction = void (*)(const LayerNormRows&, int64_t, int64_t, float*, float*);
 
 RowsFunction Select(bool in_bf16, bool res_bf16, bool out_bf16) {
   static constexpr RowsFunction kTable[8] = {RowsFFF, RowsFFB, RowsFBF, RowsFBB,
@@ -141,22 +132,26 @@ torch::Tensor FusedLayerNorm(const torch::Tensor& x_in, const torch::Tensor& wei
   const int64_t rows = x.numel() / c;
   if (rows == 0) return out;
 
-  const RowArgs args{x.data_ptr(),
-                     RowStride(x),
-                     residual.defined() ? residual.data_ptr() : nullptr,
-                     residual.defined() ? RowStride(residual) : 0,
-                     weight.data_ptr<float>(),
-                     bias.data_ptr<float>(),
-                     static_cast<float>(eps),
-                     out.data_ptr(),
-                     c};
-  const RowsFunction rows_fn =
-      Select(x.scalar_type() == torch::kBFloat16,
-             residual.defined() && residual.scalar_type() == torch::kBFloat16,
-             out_type == torch::kBFloat16);
+  const LayerNormRows args{x.data_ptr(),
+                           RowStride(x),
+                           residual.defined() ? residual.data_ptr() : nullptr,
+                           residual.defined() ? RowStride(residual) : 0,
+                           weight.data_ptr<float>(),
+                           bias.data_ptr<float>(),
+                           static_cast<float>(eps),
+                           out.data_ptr(),
+                           c,
+                           x.scalar_type() == torch::kBFloat16,
+                           residual.defined() && residual.scalar_type() == torch::kBFloat16,
+                           out_type == torch::kBFloat16};
+  [[maybe_unused]] const bool use_avx512 = ActiveKernelIsa() == KernelIsa::kAvx512;
+  const RowsFunction rows_fn = Select(args.x_bf16, args.residual_bf16, args.out_bf16);
   const int64_t grain = std::max<int64_t>(1, 16384 / c);
   at::parallel_for(0, rows, grain, [&](int64_t begin, int64_t end) {
     std::vector<float> buf(static_cast<size_t>(2 * c));
+#if defined(__GNUC__) && defined(__x86_64__)
+    if (use_avx512) return avx512::NormaliseRows(args, begin, end, buf.data());
+#endif
     rows_fn(args, begin, end, buf.data(), buf.data() + c);
   });
   return out;

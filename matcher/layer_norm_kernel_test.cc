@@ -4,6 +4,8 @@
 
 #include <stdexcept>
 
+#include "matcher/cpu_features.h"
+
 namespace loflat {
 namespace {
 
@@ -32,78 +34,102 @@ Params RandomParams(int64_t c) {
 }
 
 TEST(FusedLayerNormTest, Float32RowsMatchTheReference) {
-  torch::manual_seed(1);
-  for (const int64_t c : {128, 64, 37}) {  // a multiple of the lanes, and a ragged width
-    const torch::Tensor x = torch::randn({3, 41, c}) * 3 + 1;
-    const Params p = RandomParams(c);
-    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
-    EXPECT_EQ(out.sizes(), x.sizes());
-    EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-    EXPECT_TRUE(out.is_contiguous());
-    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-5) << "C = " << c;
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(1);
+    for (const int64_t c : {128, 64, 37}) {  // a multiple of the lanes, and a ragged width
+      const torch::Tensor x = torch::randn({3, 41, c}) * 3 + 1;
+      const Params p = RandomParams(c);
+      const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
+      EXPECT_EQ(out.sizes(), x.sizes());
+      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+      EXPECT_TRUE(out.is_contiguous());
+      EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-5) << "C = " << c;
+    }
   }
 }
 
 TEST(FusedLayerNormTest, LargeOffsetsDoNotCancel) {
-  // Mean 1000, spread 1e-2: E[x^2] - mean^2 would lose every digit in float32.
-  torch::manual_seed(2);
-  const torch::Tensor x = torch::randn({20, 64}) * 1e-2 + 1000;
-  const Params p = RandomParams(64);
-  const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
-  EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-2);
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    // Mean 1000, spread 1e-2: E[x^2] - mean^2 would lose every digit in float32.
+    torch::manual_seed(2);
+    const torch::Tensor x = torch::randn({20, 64}) * 1e-2 + 1000;
+    const Params p = RandomParams(64);
+    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
+    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-2);
+  }
 }
 
 TEST(FusedLayerNormTest, Bf16NarrowedRowsWithAFloatResidual) {
-  torch::manual_seed(3);
-  // A slice of a fused product's output, as the transformer passes it: rows 3C apart.
-  const torch::Tensor product = (torch::randn({2, 50, 3 * 32}) * 2).to(torch::kBFloat16);
-  const torch::Tensor x = product.narrow(-1, 32, 32);
-  ASSERT_FALSE(x.is_contiguous());
-  const torch::Tensor residual = torch::randn({2, 50, 32});
-  const Params p = RandomParams(32);
-  const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
-  EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-  EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5, residual)), 2e-5);
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(3);
+    // A slice of a fused product's output, as the transformer passes it: rows 3C apart.
+    const torch::Tensor product = (torch::randn({2, 50, 3 * 32}) * 2).to(torch::kBFloat16);
+    const torch::Tensor x = product.narrow(-1, 32, 32);
+    ASSERT_FALSE(x.is_contiguous());
+    const torch::Tensor residual = torch::randn({2, 50, 32});
+    const Params p = RandomParams(32);
+    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
+    EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5, residual)), 2e-5);
+  }
 }
 
 TEST(FusedLayerNormTest, Bf16OutputIsTheRoundedResult) {
-  torch::manual_seed(4);
-  const torch::Tensor x = torch::randn({64, 128});
-  const torch::Tensor residual = torch::randn({64, 128}).to(torch::kBFloat16);
-  const Params p = RandomParams(128);
-  const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kBFloat16, residual);
-  EXPECT_EQ(out.scalar_type(), torch::kBFloat16);
-  const torch::Tensor ref = Reference(x, p.w, p.b, 1e-5, residual);
-  // Within half a bf16 step (at most 2^-8 of the value: 8 significant bits) of the exact value,
-  // plus float32 rounding.
-  const torch::Tensor tolerance = ref.abs() * (1.0 / 256) + 1e-5;
-  EXPECT_TRUE(((out.to(torch::kFloat64) - ref).abs() <= tolerance).all().item<bool>());
-  // And exactly what rounding the float32 result gives in nearly every element.
-  const torch::Tensor f32 = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
-  const double same = out.eq(f32.to(torch::kBFloat16)).to(torch::kFloat64).mean().item<double>();
-  EXPECT_EQ(same, 1.0);
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(4);
+    const torch::Tensor x = torch::randn({64, 128});
+    const torch::Tensor residual = torch::randn({64, 128}).to(torch::kBFloat16);
+    const Params p = RandomParams(128);
+    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kBFloat16, residual);
+    EXPECT_EQ(out.scalar_type(), torch::kBFloat16);
+    const torch::Tensor ref = Reference(x, p.w, p.b, 1e-5, residual);
+    // Within half a bf16 step (at most 2^-8 of the value: 8 significant bits) of the exact value,
+    // plus float32 rounding.
+    const torch::Tensor tolerance = ref.abs() * (1.0 / 256) + 1e-5;
+    EXPECT_TRUE(((out.to(torch::kFloat64) - ref).abs() <= tolerance).all().item<bool>());
+    // And exactly what rounding the float32 result gives in nearly every element.
+    const torch::Tensor f32 = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
+    const double same = out.eq(f32.to(torch::kBFloat16)).to(torch::kFloat64).mean().item<double>();
+    EXPECT_EQ(same, 1.0);
+  }
 }
 
 TEST(FusedLayerNormTest, StridedInputIsCopiedAndStillCorrect) {
-  torch::manual_seed(5);
-  const torch::Tensor x = torch::randn({48, 10}).t();  // [10, 48], innermost stride 10
-  const Params p = RandomParams(48);
-  const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-6, torch::kFloat32);
-  EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-6)), 2e-5);
-  // Leading dimensions that do not collapse into one row stride.
-  const torch::Tensor y = torch::randn({4, 6, 20}).narrow(1, 1, 4);
-  const Params q = RandomParams(20);
-  EXPECT_LT(
-      MaxError(FusedLayerNorm(y, q.w, q.b, 1e-5, torch::kFloat32), Reference(y, q.w, q.b, 1e-5)),
-      2e-5);
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(5);
+    const torch::Tensor x = torch::randn({48, 10}).t();  // [10, 48], innermost stride 10
+    const Params p = RandomParams(48);
+    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-6, torch::kFloat32);
+    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-6)), 2e-5);
+    // Leading dimensions that do not collapse into one row stride.
+    const torch::Tensor y = torch::randn({4, 6, 20}).narrow(1, 1, 4);
+    const Params q = RandomParams(20);
+    EXPECT_LT(
+        MaxError(FusedLayerNorm(y, q.w, q.b, 1e-5, torch::kFloat32), Reference(y, q.w, q.b, 1e-5)),
+        2e-5);
+  }
 }
 
 TEST(FusedLayerNormTest, AgreesWithTorchLayerNorm) {
-  torch::manual_seed(6);
-  const torch::Tensor x = torch::randn({500, 128});
-  const Params p = RandomParams(128);
-  const torch::Tensor ref = torch::layer_norm(x, {128}, p.w, p.b, 1e-5);
-  EXPECT_LT(MaxError(FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32), ref), 1e-5);
+  for (const KernelIsa isa : AvailableKernelIsas()) {  // both variants where the CPU has AVX-512
+    const ScopedKernelIsa scoped(isa);
+    SCOPED_TRACE(ToString(isa));
+    torch::manual_seed(6);
+    const torch::Tensor x = torch::randn({500, 128});
+    const Params p = RandomParams(128);
+    const torch::Tensor ref = torch::layer_norm(x, {128}, p.w, p.b, 1e-5);
+    EXPECT_LT(MaxError(FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32), ref), 1e-5);
+  }
 }
 
 TEST(FusedLayerNormTest, EmptyRowsGiveAnEmptyResult) {

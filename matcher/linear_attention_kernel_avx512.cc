@@ -2,7 +2,6 @@
 
 #if defined(__GNUC__) && defined(__x86_64__)
 
-
 #include "matcher/avx512_math.h"
 #include "matcher/kernel_multiversion.h"
 
@@ -76,7 +75,7 @@ LOFLAT_AVX512_INLINE void EluTokenBody(const T* x, int64_t c, float* out) {
     const __m512 v = Load(x + j, in);
     const __mmask16 positive = _mm512_cmp_ps_mask(v, zero, _CMP_GT_OQ);
     const __m512 y = _mm512_mask_add_ps(Exp(_mm512_min_ps(v, zero)), positive, v, one);
-    _mm512_mask_storeu_ps(out + j, in, y);
+    Store(out + j, in, y);
   }
 }
 

@@ -20,11 +20,12 @@ namespace loflat {
 constexpr double kMinCandidateThreshold = 0.01;
 
 struct StreamedMatchingOptions {
-  // Similarity entries per slab (rows * S), one slab per thread at a time: 1M (4 MB) kept the
-  // products within 5% of one whole-matrix product at 4800 x 4800 here.
+  // Similarity entries per slab (rows * S), one slab per thread at a time. 4800 x 4800 x 256 here,
+  // 2 threads: with 128-row slabs the bf16 products took 15.2 ms against 14.6 for the whole
+  // matrix at once, float32 33.8 against 29.4; smaller slabs cost more (16 rows: 22 and 50 ms).
   int64_t block_elements = int64_t{1} << 20;
-  // Similarity products from bf16 inputs with float32 accumulation and output
-  // (ProductBf16ToFloat32); the reductions stay float32. Needs AVX512-BF16 to be fast.
+  // Similarity products from bf16 inputs with float32 accumulation and output (GemmNTBf16); the
+  // reductions stay float32. Needs AVX512-BF16 to be fast.
   bool bf16_similarity = false;
 };
 

@@ -42,21 +42,6 @@ torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w) {
   return ToFloat32(ProductInWeightType(x, w));
 }
 
-torch::Tensor ProductBf16ToFloat32(const torch::Tensor& a_in, const torch::Tensor& b_in) {
-  if (a_in.dim() != 2 || b_in.dim() != 2 || a_in.size(1) != b_in.size(1)) {
-    throw std::invalid_argument("ProductBf16ToFloat32: expected a [M, K] and b [N, K]");
-  }
-  const torch::Tensor a = a_in.to(torch::kBFloat16).contiguous();
-  const torch::Tensor b = b_in.to(torch::kBFloat16).contiguous();
-  const int64_t m = a.size(0), n = b.size(0), k = a.size(1);
-  torch::Tensor c = torch::empty({m, n}, a.options().dtype(torch::kFloat32));
-  if (m == 0 || n == 0) return c;
-  if (k == 0) return c.zero_();
-  GemmNTBf16(static_cast<const uint16_t*>(a.data_ptr()), static_cast<const uint16_t*>(b.data_ptr()),
-             m, n, k, c.data_ptr<float>());
-  return c;
-}
-
 namespace {
 
 void CheckGemm(int status, const char* name) {

@@ -20,18 +20,13 @@ torch::Tensor Product(const torch::Tensor& x, const torch::Tensor& w);
 // kernels): widening a bf16 product to float32 is a pass over memory of its own.
 torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w);
 
-// a [M, K] times b [N, K]^T from bf16 inputs (others are rounded to bf16) with float32
-// accumulation and a float32 result [M, N]: the coarse similarity on the bf16 path, whose values
-// decide the matches. LibTorch 1.13's bf16 products return bf16, which moved similarities by up
-// to 0.4% of the largest; this calls oneDNN's gemm_bf16bf16f32 (the libdnnl LibTorch links),
-// measured 7.9 vs 15.6 ms for the float32 product at 4800 x 4800 x 128, 2 threads.
-// Throws std::invalid_argument for other shapes, std::runtime_error if oneDNN fails.
-torch::Tensor ProductBf16ToFloat32(const torch::Tensor& a, const torch::Tensor& b);
-
 // c [m, n] = a [m, k] b [n, k]^T, row-major and contiguous, by oneDNN's gemm: float32, and bf16
-// inputs (raw bits) with float32 accumulation and result. Inside a parallel region they run on
-// the calling thread, so that each thread can compute its own row blocks (the streamed matching).
-// Throw std::runtime_error if oneDNN fails.
+// inputs (raw bits) with float32 accumulation and result, the coarse similarity on the bf16 path,
+// whose values decide the matches (LibTorch 1.13's bf16 products return bf16, which moved
+// similarities by up to 0.4% of the largest; 7.9 vs 15.6 ms for the float32 product at 4800 x
+// 4800 x 128, 2 threads). oneDNN is the libdnnl LibTorch links. Inside a parallel region they run
+// on the calling thread, so that each thread can compute its own row blocks (the streamed
+// matching). Throw std::runtime_error if oneDNN fails.
 void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c);
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c);
 

@@ -45,26 +45,25 @@ TEST(MatrixProduct, InWeightTypeKeepsTheProductsDtype) {
 // The bf16 similarity: float32 sums of the bf16-rounded inputs' exact products, so against the
 // float64 product of the rounded inputs it is off by float32 accumulation only (a bf16 result
 // would be off by up to 2^-9 of each value). Odd sizes, bf16 inputs as they are, bad shapes.
-TEST(MatrixProduct, Bf16ToFloat32IsTheProductOfTheRoundedInputs) {
+// GemmNT and GemmNTBf16 against the float64 product of their (rounded) inputs; bf16 inputs
+// give float32 results with float32 accumulation, not bf16 ones.
+TEST(MatrixProduct, GemmsAreTheProductsOfTheirInputs) {
   torch::manual_seed(23);
   for (const auto& [m, n, k] : {std::tuple<int64_t, int64_t, int64_t>{37, 53, 128}, {1, 7, 3}}) {
     const torch::Tensor a = torch::randn({m, k}), b = torch::randn({n, k});
-    const torch::Tensor exact = torch::matmul(a.to(torch::kBFloat16).to(torch::kFloat64),
-                                              b.to(torch::kBFloat16).to(torch::kFloat64).t());
-    const torch::Tensor c = ProductBf16ToFloat32(a, b);
-    EXPECT_EQ(c.scalar_type(), torch::kFloat32);
-    EXPECT_EQ(c.sizes(), (std::vector<int64_t>{m, n}));
+    const torch::Tensor a16 = a.to(torch::kBFloat16), b16 = b.to(torch::kBFloat16);
+    const torch::Tensor exact16 =
+        torch::matmul(a16.to(torch::kFloat64), b16.to(torch::kFloat64).t());
+    const torch::Tensor exact = torch::matmul(a.to(torch::kFloat64), b.to(torch::kFloat64).t());
+    torch::Tensor c16 = torch::empty({m, n}), c = torch::empty({m, n});
+    GemmNTBf16(static_cast<const uint16_t*>(a16.data_ptr()),
+               static_cast<const uint16_t*>(b16.data_ptr()), m, n, k, c16.data_ptr<float>());
+    GemmNT(a.data_ptr<float>(), b.data_ptr<float>(), m, n, k, c.data_ptr<float>());
+    EXPECT_LT((c16.to(torch::kFloat64) - exact16).abs().max().item<double>(),
+              1e-5 * exact16.abs().max().item<double>());
     EXPECT_LT((c.to(torch::kFloat64) - exact).abs().max().item<double>(),
               1e-5 * exact.abs().max().item<double>());
-    EXPECT_TRUE(
-        torch::equal(ProductBf16ToFloat32(a.to(torch::kBFloat16), b.to(torch::kBFloat16)), c));
   }
-  EXPECT_EQ(ProductBf16ToFloat32(torch::empty({0, 8}), torch::randn({4, 8})).sizes(),
-            (std::vector<int64_t>{0, 4}));
-  EXPECT_THROW(ProductBf16ToFloat32(torch::randn({3, 8}), torch::randn({4, 7})),
-               std::invalid_argument);
-  EXPECT_THROW(ProductBf16ToFloat32(torch::randn({3, 8, 1}), torch::randn({4, 8})),
-               std::invalid_argument);
 }
 
 }  // namespace

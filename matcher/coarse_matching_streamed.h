@@ -24,6 +24,9 @@ struct StreamedMatchingOptions {
   // 2 threads: with 128-row slabs the bf16 products took 15.2 ms against 14.6 for the whole
   // matrix at once, float32 33.8 against 29.4; smaller slabs cost more (16 rows: 22 and 50 ms).
   int64_t block_elements = int64_t{1} << 20;
+  // ... but at least this many rows: wide problems (1600x1200, 30,000 columns) gave 34-row slabs,
+  // whose products ran slower (loflat's coarse matching 1.63 s; 64 rows 1.36 s, 2 threads).
+  int64_t min_slab_rows = 64;
   // Similarity products from bf16 inputs with float32 accumulation and output (GemmNTBf16); the
   // reductions stay float32. Needs AVX512-BF16 to be fast.
   bool bf16_similarity = false;

@@ -38,6 +38,7 @@ void ExpectSameMatches(const torch::Tensor& f0, const torch::Tensor& f1, const t
   for (const int64_t block_rows : {1, 3, 7, 1000}) {
     StreamedMatchingOptions options;
     options.block_elements = block_rows * f1.size(1);
+    options.min_slab_rows = 1;
     options.bf16_similarity = bf16_similarity;
     const CoarseMatches streamed = StreamedCoarseMatches(f0, f1, m0, m1, g0, g1, c, options);
     ASSERT_EQ(streamed.size(), full.size()) << "block rows " << block_rows;

@@ -142,7 +142,8 @@ TEST_P(FastPathPreset, WholePipelineGivesTheReferenceMatches) {
   torch::NoGradGuard no_grad;
   InferenceOptions options;
   options.precision = Precision::kFloat32;
-  options.matching.block_elements = 1 << 12;  // several blocks
+  options.matching.block_elements = 1 << 12;  // several slabs
+  options.matching.min_slab_rows = 1;
   const InferenceModel fast(*model, options);
   const HomographyPair pair = SyntheticPair({256, 192}, 9);
   const torch::Tensor i0 = PrepareImage(pair.image0, 0).image;

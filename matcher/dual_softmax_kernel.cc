@@ -110,7 +110,7 @@ LOFLAT_MULTIVERSION void ExpInPlace(float* x, int64_t n) {
 
 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
                        ColumnLseState columns, float* scratch) {
-#if defined(__x86_64__)
+#if defined(__GNUC__) && defined(__x86_64__)
   if (ActiveKernelIsa() == KernelIsa::kAvx512) {
     return avx512::AccumulateDualLse(sim, rows, cols, row_lse, columns, scratch);
   }
@@ -120,7 +120,7 @@ void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_
 
 void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
                    float log_floor, int64_t first_row, std::vector<SimCandidate>& out) {
-#if defined(__x86_64__)
+#if defined(__GNUC__) && defined(__x86_64__)
   if (ActiveKernelIsa() == KernelIsa::kAvx512) {
     return avx512::RowCandidates(sim, rows, cols, row_lse, log_floor, first_row, out);
   }

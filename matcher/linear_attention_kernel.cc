@@ -55,9 +55,10 @@ void CheckShapes(const torch::Tensor& q, const torch::Tensor& k, const torch::Te
 // per-token loops bound by the store port).
 constexpr int64_t kTokenBlock = 4;
 
-// Tokens that FusedFocusedLinearAttention maps into its L1 buffer at a time (32 KB for C = 256):
-// every head's K V is loaded and stored once per block (the AVX-512 loops, 16 or 32 floats per
-// register, were bound by that with 4-token blocks).
+// Tokens that FusedFocusedLinearAttention maps into its L1 buffer at a time (32 KB for C = 256),
+// so that every head's K V is loaded and stored once per block: against 4-token blocks, the
+// loflat attention of a 640x480 pair took 3.6-3.8 vs 3.8-4.2 ms (portable loops) and 3.0-3.2 vs
+// 3.4-3.7 ms (AVX-512), 2 threads.
 constexpr int64_t kMapBlock = 32;
 
 // kv[i][j] += sum_t k_t[i] v_t[j], ksum[i] += sum_t k_t[i] over s tokens.
@@ -430,18 +431,22 @@ LOFLAT_HEAD_SIZE_VARIANTS(PortableApplyKv,
 // for 32-wide ones the queries only (GCC's 32-wide K V accumulation ran as fast).
 void AccumulateKv(const float* k, int64_t k_stride, const float* v, int64_t v_stride, int64_t s,
                   int64_t dh, float* kv, float* ksum) {
+#if defined(__GNUC__) && defined(__x86_64__)
   if (dh == 16 && Avx512Kernels()) {
     return avx512::AccumulateKv16(k, k_stride, v, v_stride, s, kv, ksum);
   }
+#endif
   PortableAccumulateKv(k, k_stride, v, v_stride, s, dh, kv, ksum);
 }
 
 void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh, const float* kv,
              const float* ksum, float out_scale, float eps, float* out, int64_t out_stride,
              float* num) {
+#if defined(__GNUC__) && defined(__x86_64__)
   if ((dh == 16 || dh == 32) && Avx512Kernels()) {
     return avx512::ApplyKv(q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride);
   }
+#endif
   PortableApplyKv(q, q_stride, l, dh, kv, ksum, out_scale, eps, out, out_stride, num);
 }
 

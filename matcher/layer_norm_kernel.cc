@@ -89,22 +89,13 @@ LOFLAT_INLINE void NormaliseRowsBody(const LayerNormRows& a, int64_t begin, int6
                                 float* res) {                                                   \
     NormaliseRowsBody<In, Res, Out>(a, begin, end, buf, res);                                   \
   }
-// Input dtype x residual dtype x output dtype (f: float32, b: bf16 bits).
-LOFLAT_LAYER_NORM_VARIANT(RowsFFF, float, float, float)
-LOFLAT_LAYER_NORM_VARIANT(RowsFFB, float, float, uint16_t)
-LOFLAT_LAYER_NORM_VARIANT(RowsFBF, float, uint16_t, float)
-LOFLAT_LAYER_NORM_VARIANT(RowsFBB, float, uint16_t, uint16_t)
-LOFLAT_LAYER_NORM_VARIANT(RowsBFF, uint16_t, float, float)
-LOFLAT_LAYER_NORM_VARIANT(RowsBFB, uint16_t, float, uint16_t)
-LOFLAT_LAYER_NORM_VARIANT(RowsBBF, uint16_t, uint16_t, float)
-LOFLAT_LAYER_NORM_VARIANT(RowsBBB, uint16_t, uint16_t, uint16_t)
+LOFLAT_LAYER_NORM_DTYPES(LOFLAT_LAYER_NORM_VARIANT)
 
 using RowsFunction = void (*)(const LayerNormRows&, int64_t, int64_t, float*, float*);
 
-RowsFunction Select(bool in_bf16, bool res_bf16, bool out_bf16) {
-  static constexpr RowsFunction kTable[8] = {RowsFFF, RowsFFB, RowsFBF, RowsFBB,
-                                             RowsBFF, RowsBFB, RowsBBF, RowsBBB};
-  return kTable[(in_bf16 ? 4 : 0) + (res_bf16 ? 2 : 0) + (out_bf16 ? 1 : 0)];
+RowsFunction Select(const LayerNormRows& a) {
+  static constexpr RowsFunction kTable[8] = LOFLAT_LAYER_NORM_TABLE;
+  return kTable[LayerNormVariant(a)];
 }
 
 }  // namespace
@@ -145,7 +136,7 @@ torch::Tensor FusedLayerNorm(const torch::Tensor& x_in, const torch::Tensor& wei
                            residual.defined() && residual.scalar_type() == torch::kBFloat16,
                            out_type == torch::kBFloat16};
   [[maybe_unused]] const bool use_avx512 = ActiveKernelIsa() == KernelIsa::kAvx512;
-  const RowsFunction rows_fn = Select(args.x_bf16, args.residual_bf16, args.out_bf16);
+  const RowsFunction rows_fn = Select(args);
   const int64_t grain = std::max<int64_t>(1, 16384 / c);
   at::parallel_for(0, rows, grain, [&](int64_t begin, int64_t end) {
     std::vector<float> buf(static_cast<size_t>(2 * c));

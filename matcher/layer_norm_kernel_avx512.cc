@@ -57,22 +57,13 @@ using RowsFunction = void (*)(const LayerNormRows&, int64_t, int64_t, float*);
   LOFLAT_AVX512 void Name(const LayerNormRows& a, int64_t begin, int64_t end, float* buf) { \
     RowsBody<In, Res, Out>(a, begin, end, buf);                                             \
   }
-// Input dtype x residual dtype x output dtype (f: float32, b: bf16 bits).
-LOFLAT_LAYER_NORM_AVX512(RowsFFF, float, float, float)
-LOFLAT_LAYER_NORM_AVX512(RowsFFB, float, float, uint16_t)
-LOFLAT_LAYER_NORM_AVX512(RowsFBF, float, uint16_t, float)
-LOFLAT_LAYER_NORM_AVX512(RowsFBB, float, uint16_t, uint16_t)
-LOFLAT_LAYER_NORM_AVX512(RowsBFF, uint16_t, float, float)
-LOFLAT_LAYER_NORM_AVX512(RowsBFB, uint16_t, float, uint16_t)
-LOFLAT_LAYER_NORM_AVX512(RowsBBF, uint16_t, uint16_t, float)
-LOFLAT_LAYER_NORM_AVX512(RowsBBB, uint16_t, uint16_t, uint16_t)
+LOFLAT_LAYER_NORM_DTYPES(LOFLAT_LAYER_NORM_AVX512)
 
 }  // namespace
 
 void NormaliseRows(const LayerNormRows& a, int64_t begin, int64_t end, float* buf) {
-  static constexpr RowsFunction kTable[8] = {RowsFFF, RowsFFB, RowsFBF, RowsFBB,
-                                             RowsBFF, RowsBFB, RowsBBF, RowsBBB};
-  kTable[(a.x_bf16 ? 4 : 0) + (a.residual_bf16 ? 2 : 0) + (a.out_bf16 ? 1 : 0)](a, begin, end, buf);
+  static constexpr RowsFunction kTable[8] = LOFLAT_LAYER_NORM_TABLE;
+  kTable[LayerNormVariant(a)](a, begin, end, buf);
 }
 
 }  // namespace loflat::avx512

@@ -19,4 +19,23 @@ struct LayerNormRows {
   bool x_bf16, residual_bf16, out_bf16;
 };
 
+// The row loops come in one instantiation per input x residual x output dtype (f: float32,
+// b: bf16 bits): LOFLAT_LAYER_NORM_DTYPES(V) expands V(Name, In, Res, Out) for each, and
+// LOFLAT_LAYER_NORM_TABLE lists the names in the order that LayerNormVariant indexes.
+#define LOFLAT_LAYER_NORM_DTYPES(V)     \
+  V(RowsFFF, float, float, float)       \
+  V(RowsFFB, float, float, uint16_t)    \
+  V(RowsFBF, float, uint16_t, float)    \
+  V(RowsFBB, float, uint16_t, uint16_t) \
+  V(RowsBFF, uint16_t, float, float)    \
+  V(RowsBFB, uint16_t, float, uint16_t) \
+  V(RowsBBF, uint16_t, uint16_t, float) \
+  V(RowsBBB, uint16_t, uint16_t, uint16_t)
+#define LOFLAT_LAYER_NORM_TABLE \
+  { RowsFFF, RowsFFB, RowsFBF, RowsFBB, RowsBFF, RowsBFB, RowsBBF, RowsBBB }
+
+inline int LayerNormVariant(const LayerNormRows& a) {
+  return (a.x_bf16 ? 4 : 0) + (a.residual_bf16 ? 2 : 0) + (a.out_bf16 ? 1 : 0);
+}
+
 }  // namespace loflat

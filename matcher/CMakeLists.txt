@@ -3,6 +3,7 @@ add_library(loflat_matcher
   add_relu_kernel.cc
   attention.cc
   bf16_conversion.cc
+  bf16_narrowing.cc
   coarse_matching.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
@@ -18,6 +19,7 @@ add_library(loflat_matcher
   inference_optimization.cc
   layer_norm_kernel.cc
   layer_norm_kernel_avx512.cc
+  layer_output_kernel.cc
   linear_attention_kernel.cc
   linear_attention_kernel_avx512.cc
   loflat_model.cc
@@ -70,6 +72,7 @@ if(LOFLAT_BUILD_TESTS)
     add_relu_kernel_test.cc
     attention_test.cc
     bf16_conversion_test.cc
+    bf16_narrowing_test.cc
     coarse_matching_streamed_test.cc
     coarse_matching_test.cc
     cpu_allocator_test.cc
@@ -78,6 +81,7 @@ if(LOFLAT_BUILD_TESTS)
     image_preprocess_test.cc
     inference_optimization_test.cc
     layer_norm_kernel_test.cc
+    layer_output_kernel_test.cc
     linear_attention_kernel_test.cc
     loflat_model_test.cc
     match_refinement_test.cc

@@ -11,6 +11,7 @@
 #include "matcher/cpu_features.h"
 #include "matcher/fine_matching.h"
 #include "matcher/layer_norm_kernel.h"
+#include "matcher/layer_output_kernel.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/matrix_product.h"
 #include "matcher/position_encoding.h"
@@ -199,14 +200,11 @@ BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
 
 struct FastTransformer::Layer {
   // Product filters [out, in, 1, 1].
-  torch::Tensor w_self;   // [5C, C]: q, k, v and the MLP's x-half, from x
-  torch::Tensor w_qh;     // [3C, C]: q and the MLP's x-half (cross layers)
-  torch::Tensor w_kv;     // [2C, C]: k and v from the source (cross layers)
-  torch::Tensor w_merge;  // [C, C]
-  torch::Tensor w_mlp_m;  // [2C, C]: the MLP's message-half
-  torch::Tensor w_mlp2;   // [C, 2C]
-  torch::Tensor norm1_w, norm1_b, norm2_w, norm2_b;
-  double norm1_eps = 1e-5, norm2_eps = 1e-5;
+  torch::Tensor w_self;  // [5C, C]: q, k, v and the MLP's x-half, from x
+  torch::Tensor w_qh;    // [3C, C]: q and the MLP's x-half (cross layers)
+  torch::Tensor w_kv;    // [2C, C]: k and v from the source (cross layers)
+  // merge [C, C], the MLP's message-half [2C, C], its second layer [C, 2C], the norms.
+  LayerOutputWeights out;
   // Focused attention.
   torch::Tensor kernel_scale;  // softplus(scale), [1, 1, C]
   torch::Tensor dwc_w, dwc_b;  // the head-shared depth-wise kernel repeated over heads, [C,1,k,k]
@@ -229,15 +227,16 @@ FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfi
     layer->w_self = ProductWeight(torch::cat({wq, wk, wv, w1x}, 0), dtype);
     layer->w_qh = ProductWeight(torch::cat({wq, w1x}, 0), dtype);
     layer->w_kv = ProductWeight(torch::cat({wk, wv}, 0), dtype);
-    layer->w_merge = ProductWeight(Param(module, "merge.weight"), dtype);
-    layer->w_mlp_m = ProductWeight(w1m, dtype);
-    layer->w_mlp2 = ProductWeight(Param(module, "mlp.2.weight"), dtype);
-    layer->norm1_w = Param(module, "norm1.weight");
-    layer->norm1_b = Param(module, "norm1.bias");
-    layer->norm2_w = Param(module, "norm2.weight");
-    layer->norm2_b = Param(module, "norm2.bias");
-    layer->norm1_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm1").options.eps();
-    layer->norm2_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm2").options.eps();
+    LayerOutputWeights& out = layer->out;
+    out.merge = ProductWeight(Param(module, "merge.weight"), dtype);
+    out.mlp_m = ProductWeight(w1m, dtype);
+    out.mlp2 = ProductWeight(Param(module, "mlp.2.weight"), dtype);
+    out.norm1_weight = Param(module, "norm1.weight");
+    out.norm1_bias = Param(module, "norm1.bias");
+    out.norm2_weight = Param(module, "norm2.weight");
+    out.norm2_bias = Param(module, "norm2.bias");
+    out.norm1_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm1").options.eps();
+    out.norm2_eps = ModuleAs<nn::LayerNormImpl>(modules, p + ".norm2").options.eps();
     if (config.attention == AttentionType::kFocused) {
       layer->kernel_scale = F::softplus(Param(module, "attention.scale"));
       const torch::Tensor w = Param(module, "attention.dwc.weight");
@@ -322,16 +321,15 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
     v = pkv.narrow(-1, c, c);
   }
   const torch::Tensor attended = Attend(layer, q, k, v, x_mask, source_mask, x_grid, source_grid);
-  // Products stay in their dtype (bf16 on the mixed path): the fused LayerNorms read them as
-  // they are and write what the next step reads, the MLP's input in the products' dtype and the
-  // layer's output, with the residual, in the tokens' float32.
-  const torch::Tensor message =
-      FusedLayerNorm(ProductInWeightType(attended, layer.w_merge), layer.norm1_w, layer.norm1_b,
-                     layer.norm1_eps, dtype_);
-  torch::Tensor hidden = ProductInWeightType(message, layer.w_mlp_m);
+  const LayerOutputWeights& w = layer.out;
+  if (dtype_ == torch::kBFloat16) return FusedLayerOutput(attended, hx, x, w);
+  // float32: the products' outputs feed the fused LayerNorms and the add + ReLU as they are.
+  const torch::Tensor message = FusedLayerNorm(ProductInWeightType(attended, w.merge),
+                                               w.norm1_weight, w.norm1_bias, w.norm1_eps, dtype_);
+  torch::Tensor hidden = ProductInWeightType(message, w.mlp_m);
   AddReluInPlace(hidden, hx);
-  return FusedLayerNorm(ProductInWeightType(hidden, layer.w_mlp2), layer.norm2_w, layer.norm2_b,
-                        layer.norm2_eps, x.scalar_type(), /*residual=*/x);
+  return FusedLayerNorm(ProductInWeightType(hidden, w.mlp2), w.norm2_weight, w.norm2_bias,
+                        w.norm2_eps, x.scalar_type(), /*residual=*/x);
 }
 
 size_t FastTransformer::LeadingSelfLayers() const {

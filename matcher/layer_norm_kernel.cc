@@ -100,6 +100,13 @@ RowsFunction Select(const LayerNormRows& a) {
 
 }  // namespace
 
+void NormaliseLayerNormRows(const LayerNormRows& a, int64_t begin, int64_t end, float* buf) {
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (ActiveKernelIsa() == KernelIsa::kAvx512) return avx512::NormaliseRows(a, begin, end, buf);
+#endif
+  Select(a)(a, begin, end, buf, buf + a.c);
+}
+
 torch::Tensor FusedLayerNorm(const torch::Tensor& x_in, const torch::Tensor& weight_in,
                              const torch::Tensor& bias_in, double eps, torch::ScalarType out_type,
                              const torch::Tensor& residual_in) {
@@ -135,15 +142,10 @@ torch::Tensor FusedLayerNorm(const torch::Tensor& x_in, const torch::Tensor& wei
                            x.scalar_type() == torch::kBFloat16,
                            residual.defined() && residual.scalar_type() == torch::kBFloat16,
                            out_type == torch::kBFloat16};
-  [[maybe_unused]] const bool use_avx512 = ActiveKernelIsa() == KernelIsa::kAvx512;
-  const RowsFunction rows_fn = Select(args);
   const int64_t grain = std::max<int64_t>(1, 16384 / c);
   at::parallel_for(0, rows, grain, [&](int64_t begin, int64_t end) {
     std::vector<float> buf(static_cast<size_t>(2 * c));
-#if defined(__GNUC__) && defined(__x86_64__)
-    if (use_avx512) return avx512::NormaliseRows(args, begin, end, buf.data());
-#endif
-    rows_fn(args, begin, end, buf.data(), buf.data() + c);
+    NormaliseLayerNormRows(args, begin, end, buf.data());
   });
   return out;
 }

@@ -9,6 +9,8 @@
 
 #include <torch/torch.h>
 
+#include "matcher/layer_norm_rows.h"
+
 namespace loflat {
 
 // out = residual + (x - mean) / sqrt(var + eps) * weight + bias over the last dimension
@@ -20,5 +22,10 @@ namespace loflat {
 torch::Tensor FusedLayerNorm(const torch::Tensor& x, const torch::Tensor& weight,
                              const torch::Tensor& bias, double eps, torch::ScalarType out_type,
                              const torch::Tensor& residual = {});
+
+// The row loop itself, for kernels that normalise rows they hold (the fused layer output):
+// rows [begin, end) of `a` on the calling thread, by the active instruction set's variant;
+// buf holds 2 * a.c floats.
+void NormaliseLayerNormRows(const LayerNormRows& a, int64_t begin, int64_t end, float* buf);
 
 }  // namespace loflat

@@ -1,10 +1,16 @@
 #include "matcher/matrix_product.h"
 
+#include <ATen/Parallel.h>
+#include <ATen/record_function.h>
+
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "matcher/bf16_conversion.h"
+#include "matcher/bf16_narrowing.h"
+#include "matcher/row_layout.h"
 
 // Exported by libdnnl2 (DNNL_API, oneDNN 2.x: row-major C := alpha op(A) op(B) + beta C; the
 // bf16 arguments are dnnl's bfloat16_t, a 16-bit value) but not declared by its 2.6 headers.
@@ -26,6 +32,9 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
   const int64_t in = x.size(-1), out = w.size(0);
   std::vector<int64_t> sizes = x.sizes().vec();
   sizes.back() = out;
+  if (w.scalar_type() == torch::kBFloat16) {
+    return ProductBf16Rows(x.reshape({-1, in}), w).view(sizes);
+  }
   const torch::Tensor rows = ConvertTo(x.reshape({-1, in}), w.scalar_type());
   const int64_t n = rows.size(0);
   if (n == 0) return torch::empty(sizes, x.options().dtype(w.scalar_type()));
@@ -57,9 +66,61 @@ void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, flo
   CheckGemm(dnnl_sgemm('N', 'T', m, n, k, 1.0f, a, k, b, k, 0.0f, c, n), "sgemm");
 }
 
-void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c) {
-  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, k, b, k, 0.0f, c, n),
+void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
+                int64_t lda, int64_t ldc) {
+  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, lda > 0 ? lda : k, b, k, 0.0f, c,
+                                  ldc > 0 ? ldc : n),
             "gemm_bf16bf16f32");
+}
+
+int64_t BalancedBlockRows(int64_t rows) {
+  const int64_t threads = std::max<int64_t>(1, at::get_num_threads());
+  const int64_t rounds = std::max<int64_t>(
+      1, (rows + threads * kProductBlockRows - 1) / (threads * kProductBlockRows));
+  return std::max<int64_t>(1, (rows + threads * rounds - 1) / (threads * rounds));
+}
+
+torch::Tensor ProductBf16Rows(const torch::Tensor& x_in, const torch::Tensor& w) {
+  RECORD_FUNCTION("loflat::ProductBf16Rows", std::vector<c10::IValue>({x_in}));
+  if (x_in.dim() != 2 || w.scalar_type() != torch::kBFloat16 || w.size(1) != x_in.size(1)) {
+    throw std::invalid_argument("ProductBf16Rows: x [N, in] and a bf16 filter [out, in, ...]");
+  }
+  const bool x_bf16 = x_in.scalar_type() == torch::kBFloat16;
+  const torch::Tensor x = UniformRows(x_in) && (x_bf16 || x_in.scalar_type() == torch::kFloat32)
+                              ? x_in
+                              : ToFloat32(x_in);
+  const torch::Tensor wc = w.contiguous();
+  const int64_t n = x.size(0), in = x.size(1), out = wc.size(0);
+  torch::Tensor y = torch::empty({n, out}, x.options().dtype(torch::kBFloat16));
+  if (n == 0) return y;
+  const int64_t block = BalancedBlockRows(n), x_stride = RowStride(x);
+  const auto* wp = static_cast<const uint16_t*>(wc.data_ptr());
+  auto* yp = static_cast<uint16_t*>(y.data_ptr());
+  const int64_t blocks = (n + block - 1) / block;
+  // Each thread multiplies its own row blocks (oneDNN's gemm runs on the calling thread inside
+  // a parallel region) into float32 in cache and narrows them there, float32 inputs on the way
+  // in: about 10% faster than torch::mm's bf16 matmul on the coarse transformer's widest
+  // product (9.3 vs 10.5 ms, above), as fast on the fine stage's.
+  at::parallel_for(0, blocks, 1, [&](int64_t first, int64_t last) {
+    std::vector<float> acc(static_cast<size_t>(block * out));
+    std::vector<uint16_t> narrowed(x_bf16 ? 0 : static_cast<size_t>(block * in));
+    for (int64_t k = first; k < last; ++k) {
+      const int64_t begin = k * block, rows = std::min(n, begin + block) - begin;
+      const uint16_t* a = nullptr;
+      int64_t lda = in;
+      if (x_bf16) {
+        a = static_cast<const uint16_t*>(x.data_ptr()) + begin * x_stride;
+        lda = x_stride;
+      } else {
+        NarrowRowsToBf16(x.data_ptr<float>() + begin * x_stride, x_stride, rows, in,
+                         narrowed.data(), in);
+        a = narrowed.data();
+      }
+      GemmNTBf16(a, wp, rows, out, in, acc.data(), lda);
+      NarrowRowsToBf16(acc.data(), out, rows, out, yp + begin * out, out);
+    }
+  });
+  return y;
 }
 
 }  // namespace loflat

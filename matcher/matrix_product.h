@@ -1,8 +1,8 @@
 // x w^T for the fast path: weights held as 1x1 convolution filters, float32 products run as
 // oneDNN's 1x1 convolution over channels-last rows. Measured here 2.1-3.4x faster than
 // torch::mm in float32 (whose OpenBLAS sgemm reaches ~180 GFLOP/s, and whose threads spin after
-// a call and slow the next stage); bf16 products stay with torch::mm (oneDNN's matmul), which
-// ran the fast path's stages faster.
+// a call and slow the next stage); bf16 products run as per-thread row blocks of oneDNN's gemm
+// (ProductBf16Rows).
 #pragma once
 
 #include <torch/torch.h>
@@ -28,6 +28,24 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
 // on the calling thread, so that each thread can compute its own row blocks (the streamed
 // matching). Throw std::runtime_error if oneDNN fails.
 void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c);
-void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c);
+// GemmNTBf16's a and c may have row strides lda >= k and ldc >= n (0: k and n).
+void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
+                int64_t lda = 0, int64_t ldc = 0);
+
+// Rows per block of the per-thread blocked products (ProductBf16Rows, the fused layer output):
+// of 64, 128 and 256 (and 128-512 by result width), 256 ran the transformers' products fastest
+// here (9.3 ms against torch::mm's 10.5 for 9600 x 256 x 1280), fewer rows repack the weights
+// more often.
+constexpr int64_t kProductBlockRows = 256;
+
+// Block rows of at most kProductBlockRows that split `rows` into a multiple of the intra-op
+// threads' count of blocks, so that they all get the same work (4800 rows in 256-row blocks
+// left one thread 10 blocks and the other 9).
+int64_t BalancedBlockRows(int64_t rows);
+
+// x [N, in] (float32 or bf16 rows at one stride, e.g. a narrowed view; anything else is
+// widened to float32 first) times the bf16 filter w [out, in, 1, 1] from ProductWeight: bf16
+// [N, out], float32 accumulation rounded once. Throws std::invalid_argument for bad shapes.
+torch::Tensor ProductBf16Rows(const torch::Tensor& x, const torch::Tensor& w);
 
 }  // namespace loflat

@@ -3,7 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <stdexcept>
 #include <tuple>
+
+#include <ATen/Parallel.h>
 
 namespace loflat {
 namespace {
@@ -63,6 +67,51 @@ TEST(MatrixProduct, GemmsAreTheProductsOfTheirInputs) {
               1e-5 * exact16.abs().max().item<double>());
     EXPECT_LT((c.to(torch::kFloat64) - exact).abs().max().item<double>(),
               1e-5 * exact.abs().max().item<double>());
+  }
+}
+
+// ProductBf16Rows: float32 sums of the rounded inputs' products, rounded to bf16 once, so within
+// half a bf16 step (at most 2^-8 of the value) of the float64 product, plus float32 accumulation.
+// Row counts around the block size, float32 and bf16 inputs, a narrowed (strided) input.
+TEST(MatrixProduct, BlockedBf16ProductRoundsTheExactProductOnce) {
+  torch::manual_seed(24);
+  for (const int64_t n : {1, 255, 256, 257, 1000}) {
+    SCOPED_TRACE(n);
+    const torch::Tensor wide = torch::randn({n, 40}), w = torch::randn({70, 33});
+    const torch::Tensor x = wide.narrow(1, 5, 33);
+    const torch::Tensor wb = ProductWeight(w, torch::kBFloat16);
+    const torch::Tensor exact = torch::matmul(x.to(torch::kBFloat16).to(torch::kFloat64),
+                                              w.to(torch::kBFloat16).to(torch::kFloat64).t());
+    for (const torch::Tensor& input : {x, x.to(torch::kBFloat16)}) {
+      const torch::Tensor y = ProductBf16Rows(input, wb);
+      ASSERT_EQ(y.scalar_type(), torch::kBFloat16);
+      ASSERT_EQ(y.sizes(), (std::vector<int64_t>{n, 70}));
+      const torch::Tensor err = (y.to(torch::kFloat64) - exact).abs();
+      const torch::Tensor bound = exact.abs() * std::ldexp(1.0, -8) + 1e-5;
+      EXPECT_TRUE((err <= bound).all().item<bool>()) << "worst " << (err - bound).max();
+    }
+  }
+  EXPECT_THROW(ProductBf16Rows(torch::randn({3, 32}),
+                               ProductWeight(torch::randn({4, 33}), torch::kBFloat16)),
+               std::invalid_argument);
+  EXPECT_THROW(
+      ProductBf16Rows(torch::randn({3, 33}), ProductWeight(torch::randn({4, 33}), torch::kFloat32)),
+      std::invalid_argument);
+}
+
+TEST(MatrixProduct, BalancedBlocksSplitRowsEvenlyAmongThreads) {
+  const int64_t threads = at::get_num_threads();
+  for (const int64_t rows : {1, 7, 255, 256, 4800, 9600, 50000}) {
+    const int64_t block = BalancedBlockRows(rows);
+    const int64_t blocks = (rows + block - 1) / block;
+    EXPECT_LE(block, kProductBlockRows);
+    EXPECT_GE(block, 1);
+    // A multiple of the threads unless there are fewer rows than threads' worth of blocks.
+    if (rows >= threads) {
+      EXPECT_EQ(blocks % threads, 0) << rows;
+    }
+    // No block much smaller than the others: the last one is at least block - blocks rows.
+    EXPECT_GT(rows - (blocks - 1) * block, block - blocks) << rows;
   }
 }
 

@@ -1,0 +1,31 @@
+// The second half of an encoder layer on the bf16 fast path, fused per block of token rows:
+//   out = x + LN2(W2 relu(hx + Wm LN1(Wmerge a))),
+// a the attention's output, hx the first MLP layer's share of the layer input (sliced from the
+// layer's fused input product), LN1 / LN2 the layer's norms.
+//
+// Each thread takes blocks of rows through all three products (oneDNN's gemm on the calling
+// thread, float32 results) and the steps between them while the block sits in L2: run as whole
+// tensors, the two LayerNorms, the add + ReLU and the narrowing of each product's output were
+// passes over memory that held the 2-core coarse transformer to about 65% of the product peak.
+// Each product's result stays float32 up to its consumer, which narrows once (LN1 and the ReLU
+// write the next product's bf16 input).
+#pragma once
+
+#include <torch/torch.h>
+
+namespace loflat {
+
+struct LayerOutputWeights {
+  // bf16 product filters (ProductWeight): merge [C, C], mlp_m [H, C], mlp2 [C, H].
+  torch::Tensor merge, mlp_m, mlp2;
+  torch::Tensor norm1_weight, norm1_bias, norm2_weight, norm2_bias;  // [C]
+  double norm1_eps = 1e-5, norm2_eps = 1e-5;
+};
+
+// attended [..., C] float32 or bf16, hx [..., H] bf16 and x [..., C] float32, all with the same
+// leading sizes, unit channel strides and rows at one stride (narrowed views included). Returns
+// contiguous float32 [..., C]. Throws std::invalid_argument for inconsistent shapes or dtypes.
+torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tensor& hx,
+                               const torch::Tensor& x, const LayerOutputWeights& w);
+
+}  // namespace loflat

@@ -83,6 +83,30 @@ TEST(Flops, AgreeWithTheSpecificationTable) {
               682 * 0.01);
 }
 
+TEST(Flops, Float32PartsOfTheBf16PathAreCountedWithinTheirStages) {
+  const ModelConfig config = ModelConfig::Preset("loflat");
+  const StageMacs macs = AnalyticMacs(config, 480, 640, 480, 640);
+  const double n2 = 240.0 * 320.0, n8 = 60.0 * 80.0;
+  const auto& d = config.backbone.block_dims;
+  // Two images each: the 7x7 stem, the 1/2-resolution head (1x1 d0->d1, 3x3 d1->d1, 3x3 d1->d0).
+  EXPECT_DOUBLE_EQ(macs.backbone_stem, 2 * n2 * 49 * config.backbone.initial_dim);
+  EXPECT_DOUBLE_EQ(macs.backbone_fine_head,
+                   2 * n2 * (d[0] * d[1] + 9.0 * d[1] * d[1] + 9.0 * d[1] * d[0]));
+  // Per layer and image: k^T v over its sources and q (K V) over its queries, d x head_dim each.
+  const TransformerConfig& c = config.coarse;
+  const double layers = static_cast<double>(c.layers.size());
+  EXPECT_DOUBLE_EQ(macs.coarse_attention, layers * 2 * 2 * n8 * c.d_model * c.head_dim());
+  EXPECT_DOUBLE_EQ(macs.coarse_dwconv,
+                   layers * 2 * n8 * c.d_model * c.dwconv_kernel * c.dwconv_kernel);
+  const TransformerConfig& f = config.fine.transformer;
+  const double taps = static_cast<double>(config.fine.window) * config.fine.window;
+  EXPECT_DOUBLE_EQ(macs.fine_attention_per_match,
+                   static_cast<double>(f.layers.size()) * 2 * 2 * taps * f.d_model * f.head_dim());
+  EXPECT_LT(macs.backbone_stem + macs.backbone_fine_head, macs.backbone);
+  EXPECT_LT(macs.coarse_attention + macs.coarse_dwconv, macs.coarse_transformer);
+  EXPECT_LT(macs.fine_attention_per_match, macs.fine_per_match);
+}
+
 TEST(Flops, SmallPresetIsAtMostAQuarterOfLoflat) {
   const StageMacs loflat = AnalyticMacs(ModelConfig::Preset("loflat"), 480, 640, 480, 640);
   const StageMacs small = AnalyticMacs(ModelConfig::Preset("loflat-s"), 480, 640, 480, 640);

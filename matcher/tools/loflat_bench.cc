@@ -26,6 +26,7 @@
 #include "matcher/flops.h"
 #include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
+#include "matcher/matrix_product.h"
 #include "matcher/model_loading.h"
 #include "matcher/threads.h"
 
@@ -141,17 +142,30 @@ Peaks MeasurePeaks(bool bf16) {
     const torch::Tensor w = (torch::randn({256, 256, 3, 3}) * 0.02).to(type).contiguous(cl);
     const double conv_flops = 2.0 * 256 * 256 * 9 * 120 * 160;
     peaks.conv[type] = BestGflops([&] { torch::conv2d(x, w, {}, 1, 1); }, conv_flops, 3);
-    // The matrix peak is the faster of the two ways the fast path multiplies matrices: torch::mm
-    // (OpenBLAS in float32, oneDNN in bf16) and the same product as a 1x1 oneDNN convolution
-    // over a channels-last image of the rows (float32 products run that way: matrix_product.h),
-    // measured for both dtypes so that the bf16 peak is the stricter of the two as well.
+    // The matrix peak is the fastest of the ways the fast path multiplies matrices, each
+    // measured for both dtypes so that each peak is the strictest: torch::mm (OpenBLAS in
+    // float32, oneDNN in bf16), the same product as a 1x1 oneDNN convolution over a
+    // channels-last image of the rows (float32 products run that way: matrix_product.h), and
+    // oneDNN's gemm with float32 results (the bf16 products' row blocks and the similarity).
     const int64_t n = 2048;
+    const double flops = 2.0 * n * n * n;
     const torch::Tensor a = torch::randn({n, n}).to(type), b = torch::randn({n, n}).to(type);
-    const double mm = BestGflops([&] { torch::mm(a, b); }, 2.0 * n * n * n, 3);
+    const double mm = BestGflops([&] { torch::mm(a, b); }, flops, 3);
     const torch::Tensor rows = a.view({1, n, 1, n}).permute({0, 3, 1, 2});
     const torch::Tensor filters = b.t().contiguous().view({n, n, 1, 1});
-    const double conv1x1 = BestGflops([&] { torch::conv2d(rows, filters); }, 2.0 * n * n * n, 3);
-    peaks.matmul[type] = std::max(mm, conv1x1);
+    const double conv1x1 = BestGflops([&] { torch::conv2d(rows, filters); }, flops, 3);
+    torch::Tensor c = torch::empty({n, n});
+    const double gemm = BestGflops(
+        [&] {
+          if (type == torch::kBFloat16) {
+            GemmNTBf16(static_cast<const uint16_t*>(a.data_ptr()),
+                       static_cast<const uint16_t*>(b.data_ptr()), n, n, n, c.data_ptr<float>());
+          } else {
+            GemmNT(a.data_ptr<float>(), b.data_ptr<float>(), n, n, n, c.data_ptr<float>());
+          }
+        },
+        flops, 3);
+    peaks.matmul[type] = std::max({mm, conv1x1, gemm});
   }
   return peaks;
 }
@@ -170,6 +184,7 @@ struct PathResult {
   // Arithmetic of each stage, for the peak it is compared with.
   torch::ScalarType backbone_dtype = torch::kFloat32, transformer_dtype = torch::kFloat32,
                     matching_dtype = torch::kFloat32, fine_dtype = torch::kFloat32;
+  bool float32_fine_head = false;  // the bf16 path's backbone head stayed float32
   StageResult backbone, transformer, matching, fine;
   // Fast path: the part of `transformer` that depends on one image only (its leading self
   // layers, InferenceModel::ImageTokens), computed once per image in SfM; both images.
@@ -198,7 +213,8 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
   PathResult result;
   result.path = path;
   if (fast && fast->precision() == Precision::kBFloat16) {
-    result.backbone_dtype = torch::kBFloat16;  // mostly; the fine head may stay float32
+    result.backbone_dtype = torch::kBFloat16;  // but the stem, and the fine head if so set
+    result.float32_fine_head = options.float32_fine_head;
     if (options.bf16_coarse_transformer) result.transformer_dtype = torch::kBFloat16;
     if (options.bf16_fine_stage) result.fine_dtype = torch::kBFloat16;
     if (options.bf16_matching) result.matching_dtype = torch::kBFloat16;
@@ -268,8 +284,18 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
   return result;
 }
 
-void PrintRow(const std::string& stage, const std::string& path, const StageResult& s, double peak,
-              const char* kind) {
+// A stage's work of one kind (dtype and conv or matmul) and that kind's measured peak.
+struct Part {
+  double macs;
+  double peak;  // GFLOP/s
+  std::string kind;
+};
+
+// The share of the peak is that of the stage's mix: the time its work would take with each kind
+// at its own peak, over the time measured; with more than one kind the share of the main kind's
+// peak alone follows.
+void PrintRow(const std::string& stage, const std::string& path, const StageResult& s,
+              const std::vector<Part>& parts) {
   if (s.skipped) {
     std::printf("%-26s %-10s %10s %9.2f   (skipped: the full matrix needs > %.0f GiB)\n",
                 stage.c_str(), path.c_str(), "-", s.macs / 1e9,
@@ -277,26 +303,57 @@ void PrintRow(const std::string& stage, const std::string& path, const StageResu
     return;
   }
   const double gflops = 2.0 * s.macs / (s.ms * 1e6);
-  std::printf("%-26s %-10s %10.1f %9.2f %9.1f %6.0f%% of %s\n", stage.c_str(), path.c_str(), s.ms,
-              s.macs / 1e9, gflops, 100.0 * gflops / peak, kind);
+  double peak_ms = 0;
+  std::string others;
+  for (const Part& p : parts) {
+    peak_ms += 2.0 * p.macs / (p.peak * 1e6);
+    if (&p != &parts.front() && p.macs > 0) {
+      char text[96];
+      std::snprintf(text, sizeof text, ", %s for %.2f GMAC", p.kind.c_str(), p.macs / 1e9);
+      others += text;
+    }
+  }
+  std::printf("%-26s %-10s %10.1f %9.2f %9.1f %6.0f%% of %s", stage.c_str(), path.c_str(), s.ms,
+              s.macs / 1e9, gflops, 100.0 * peak_ms / s.ms, parts.front().kind.c_str());
+  if (!others.empty()) {
+    std::printf("%s (%.0f%% of %s alone)", others.c_str(), 100.0 * gflops / parts.front().peak,
+                parts.front().kind.c_str());
+  }
+  std::printf("\n");
 }
 
-void PrintResults(const std::vector<PathResult>& results, const Peaks& peaks, int fine_matches) {
+void PrintResults(const std::vector<PathResult>& results, const Peaks& peaks, const StageMacs& macs,
+                  int fine_matches) {
   std::printf("%-26s %-10s %10s %9s %9s %s\n", "stage", "path", "ms", "GMAC", "GFLOP/s",
-              "share of the measured peak");
+              "share of the measured peaks of its kinds of work");
   const std::string fine = "fine (" + std::to_string(fine_matches) + " matches)";
-  const auto name = [](torch::ScalarType t, const char* kind) {
-    return std::string(t == torch::kBFloat16 ? "bf16 " : "fp32 ") + kind;
+  const auto kind = [&](torch::ScalarType t, bool conv, double part_macs) {
+    return Part{
+        part_macs, (conv ? peaks.conv : peaks.matmul).at(t),
+        std::string(t == torch::kBFloat16 ? "bf16 " : "fp32 ") + (conv ? "conv" : "matmul")};
   };
+  const auto f32 = torch::kFloat32;
   for (const auto& r : results) {
-    PrintRow("backbone (2 images)", r.path, r.backbone, peaks.conv.at(r.backbone_dtype),
-             name(r.backbone_dtype, "conv").c_str());
-    PrintRow("coarse transformer", r.path, r.transformer, peaks.matmul.at(r.transformer_dtype),
-             name(r.transformer_dtype, "matmul").c_str());
-    PrintRow("coarse matching", r.path, r.matching, peaks.matmul.at(r.matching_dtype),
-             name(r.matching_dtype, "matmul").c_str());
-    PrintRow(fine, r.path, r.fine, peaks.matmul.at(r.fine_dtype),
-             name(r.fine_dtype, "matmul").c_str());
+    // The parts that a bf16 stage computes in float32 (flops.h).
+    const bool bf16_backbone = r.backbone_dtype == torch::kBFloat16;
+    const double backbone_f32 =
+        bf16_backbone ? macs.backbone_stem + (r.float32_fine_head ? macs.backbone_fine_head : 0)
+                      : 0;
+    PrintRow("backbone (2 images)", r.path, r.backbone,
+             {kind(r.backbone_dtype, true, macs.backbone - backbone_f32),
+              kind(f32, true, backbone_f32)});
+    const bool bf16_coarse = r.transformer_dtype == torch::kBFloat16;
+    const double coarse_att = bf16_coarse ? macs.coarse_attention : 0;
+    const double coarse_dw = bf16_coarse ? macs.coarse_dwconv : 0;
+    PrintRow("coarse transformer", r.path, r.transformer,
+             {kind(r.transformer_dtype, false, macs.coarse_transformer - coarse_att - coarse_dw),
+              kind(f32, false, coarse_att), kind(f32, true, coarse_dw)});
+    PrintRow("coarse matching", r.path, r.matching,
+             {kind(r.matching_dtype, false, macs.coarse_matching)});
+    const double fine_att =
+        r.fine_dtype == torch::kBFloat16 ? macs.fine_attention_per_match * fine_matches : 0;
+    PrintRow(fine, r.path, r.fine,
+             {kind(r.fine_dtype, false, r.fine.macs - fine_att), kind(f32, false, fine_att)});
   }
   // SfM's split: what each image needs once (the backbone and, on the fast path, the coarse
   // transformer's leading self layers) and what each pair needs.
@@ -418,7 +475,7 @@ void BenchConfig(const std::string& name, int width, int height, const BenchOpti
     results.push_back(
         TimePath(path, model, &fast, options, images, macs, o.repeats, o.fine_matches));
   }
-  PrintResults(results, peaks, o.fine_matches);
+  PrintResults(results, peaks, macs, o.fine_matches);
   if (o.accuracy && peaks.conv.count(torch::kBFloat16))
     ReportBf16Agreement(model, width, height, !o.weights.empty());
   std::printf("peak resident memory so far: %.0f MiB (allocator cache now %.0f MiB)\n",

@@ -37,6 +37,13 @@ const uint16_t* Bits(const torch::Tensor& t) {
   return static_cast<const uint16_t*>(t.data_ptr());
 }
 
+void PrefetchRows(const void* data, int64_t stride_bytes, int64_t row_bytes, int64_t rows) {
+  const char* p = static_cast<const char*>(data);
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t b = 0; b < row_bytes; b += 64) __builtin_prefetch(p + r * stride_bytes + b, 0, 3);
+  }
+}
+
 void CheckRows(const torch::Tensor& t, const char* name, int64_t channels) {
   if (t.dim() < 1 || t.size(-1) != channels) {
     Fail(std::string(name) + " must be [..., " + std::to_string(channels) + "]");
@@ -98,6 +105,11 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
     std::vector<uint16_t> hidden16(static_cast<size_t>(block * hidden));
     for (int64_t k = first; k < last; ++k) {
       const int64_t begin = k * block, n = std::min(rows, begin + block) - begin;
+      // The epilogues' rows from memory (hx, the residual) are requested now so that they
+      // arrive while the products run: their loads stalled the add + ReLU and LN2 (2-5% of this
+      // kernel's time at C 256 and 128).
+      PrefetchRows(Bits(hx) + begin * hx_stride, hx_stride * 2, hidden * 2, n);
+      PrefetchRows(x.data_ptr<float>() + begin * x_stride, x_stride * 4, c * 4, n);
       const uint16_t* a = Bits(attended) + begin * a_stride;
       int64_t lda = a_stride;
       if (!attended_bf16) {

@@ -6,7 +6,9 @@
 // Each thread takes blocks of rows through all three products (oneDNN's gemm on the calling
 // thread, float32 results) and the steps between them while the block sits in L2: run as whole
 // tensors, the two LayerNorms, the add + ReLU and the narrowing of each product's output were
-// passes over memory that held the 2-core coarse transformer to about 65% of the product peak.
+// passes over memory that held the 2-core coarse transformer to about 65% of the product peak
+// (microbenchmarks, bf16, 2 threads: 9,600 rows of C 256 in 10.8-12.3 ms against 12.5-14.6 for
+// the separate steps, 50,000 rows of C 128 in 17.3-20.7 against 20.5-25.8).
 // Each product's result stays float32 up to its consumer, which narrows once (LN1 and the ReLU
 // write the next product's bf16 input).
 #pragma once

@@ -110,13 +110,14 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
       // kernel's time at C 256 and 128).
       PrefetchRows(Bits(hx) + begin * hx_stride, hx_stride * 2, hidden * 2, n);
       PrefetchRows(x.data_ptr<float>() + begin * x_stride, x_stride * 4, c * 4, n);
-      const uint16_t* a = Bits(attended) + begin * a_stride;
-      int64_t lda = a_stride;
-      if (!attended_bf16) {
+      const uint16_t* a = a16.data();
+      int64_t lda = c;
+      if (attended_bf16) {
+        a = Bits(attended) + begin * a_stride;
+        lda = a_stride;
+      } else {
         NarrowRowsToBf16(attended.data_ptr<float>() + begin * a_stride, a_stride, n, c, a16.data(),
                          c);
-        a = a16.data();
-        lda = c;
       }
       GemmNTBf16(a, Bits(w.merge), n, c, c, acc.data(), lda);
       const LayerNormRows norm1{acc.data(),

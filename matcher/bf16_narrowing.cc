@@ -5,8 +5,10 @@
 #include "matcher/kernel_multiversion.h"
 
 #if defined(__GNUC__) && defined(__x86_64__)
-#include <immintrin.h>
-#define LOFLAT_AVX512_BF16 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16")))
+#include "matcher/avx512_math.h"
+// LOFLAT_AVX512's instruction sets (so that avx512_math.h's helpers inline) and AVX512-BF16.
+#define LOFLAT_AVX512_BF16 \
+  __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl,fma,avx512bf16")))
 #endif
 
 namespace loflat {
@@ -31,9 +33,8 @@ LOFLAT_AVX512_BF16 void NarrowAvx512Bf16(const float* in, int64_t in_stride, int
       const __m512bh v = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(i + j + 16), _mm512_loadu_ps(i + j));
       _mm512_storeu_si512(o + j, reinterpret_cast<__m512i>(v));
     }
-    for (; j < c; j += 16) {
-      const __mmask16 m =
-          c - j >= 16 ? __mmask16{0xFFFF} : static_cast<__mmask16>((1u << (c - j)) - 1u);
+    for (; j < c; j += avx512::kLanes) {
+      const __mmask16 m = avx512::Lanes(j, c);
       const __m256bh v = _mm512_cvtneps_pbh(_mm512_maskz_loadu_ps(m, i + j));
       _mm256_mask_storeu_epi16(o + j, m, reinterpret_cast<__m256i>(v));
     }

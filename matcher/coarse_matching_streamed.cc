@@ -31,11 +31,8 @@ class SimilaritySlabs {
         rows_(f0.size(0)),
         cols_(f1.size(0)) {
     // Slab count a multiple of the threads, so that they all get the same work.
-    const int64_t threads = at::get_num_threads();
-    const int64_t most =
-        std::max<int64_t>({1, options.min_slab_rows, options.block_elements / cols_});
-    const int64_t rounds = (rows_ + threads * most - 1) / (threads * most);
-    slab_rows_ = std::max<int64_t>(1, (rows_ + threads * rounds - 1) / (threads * rounds));
+    slab_rows_ = BalancedBlockRows(
+        rows_, std::max<int64_t>({1, options.min_slab_rows, options.block_elements / cols_}));
   }
 
   int64_t rows() const { return rows_; }

@@ -95,6 +95,23 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
 
   const bool attended_bf16 = attended.scalar_type() == torch::kBFloat16;
   const int64_t a_stride = RowStride(attended), hx_stride = RowStride(hx), x_stride = RowStride(x);
+  // LN over a block's float32 product rows (c wide), into out_rows.
+  const auto norm_rows = [c](const float* in, const float* residual, int64_t residual_stride,
+                             const torch::Tensor& weight, const torch::Tensor& bias, double eps,
+                             void* out_rows, bool out_bf16) {
+    return LayerNormRows{in,
+                         c,
+                         residual,
+                         residual_stride,
+                         weight.data_ptr<float>(),
+                         bias.data_ptr<float>(),
+                         static_cast<float>(eps),
+                         out_rows,
+                         c,
+                         false,
+                         false,
+                         out_bf16};
+  };
   const int64_t block = BalancedBlockRows(rows);
   const int64_t blocks = (rows + block - 1) / block;
   at::parallel_for(0, blocks, 1, [&](int64_t first, int64_t last) {
@@ -120,35 +137,16 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
                          c);
       }
       GemmNTBf16(a, Bits(w.merge), n, c, c, acc.data(), lda);
-      const LayerNormRows norm1{acc.data(),
-                                c,
-                                nullptr,
-                                0,
-                                n1w.data_ptr<float>(),
-                                n1b.data_ptr<float>(),
-                                static_cast<float>(w.norm1_eps),
-                                message.data(),
-                                c,
-                                false,
-                                false,
-                                true};
+      const LayerNormRows norm1 =
+          norm_rows(acc.data(), nullptr, 0, n1w, n1b, w.norm1_eps, message.data(), true);
       NormaliseLayerNormRows(norm1, 0, n, norm_buf.data());
       GemmNTBf16(message.data(), Bits(w.mlp_m), n, hidden, c, acc.data());
       AddReluRows(acc.data(), Bits(hx) + begin * hx_stride, hx_stride, n, hidden);
       NarrowRowsToBf16(acc.data(), hidden, n, hidden, hidden16.data(), hidden);
       GemmNTBf16(hidden16.data(), Bits(w.mlp2), n, c, hidden, acc.data());
-      const LayerNormRows norm2{acc.data(),
-                                c,
-                                x.data_ptr<float>() + begin * x_stride,
-                                x_stride,
-                                n2w.data_ptr<float>(),
-                                n2b.data_ptr<float>(),
-                                static_cast<float>(w.norm2_eps),
-                                out.data_ptr<float>() + begin * c,
-                                c,
-                                false,
-                                false,
-                                false};
+      const LayerNormRows norm2 =
+          norm_rows(acc.data(), x.data_ptr<float>() + begin * x_stride, x_stride, n2w, n2b,
+                    w.norm2_eps, out.data_ptr<float>() + begin * c, false);
       NormaliseLayerNormRows(norm2, 0, n, norm_buf.data());
     }
   });

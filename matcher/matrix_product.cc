@@ -67,16 +67,15 @@ void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, flo
 }
 
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
-                int64_t lda, int64_t ldc) {
-  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, lda > 0 ? lda : k, b, k, 0.0f, c,
-                                  ldc > 0 ? ldc : n),
+                int64_t lda) {
+  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, lda > 0 ? lda : k, b, k, 0.0f, c, n),
             "gemm_bf16bf16f32");
 }
 
-int64_t BalancedBlockRows(int64_t rows) {
+int64_t BalancedBlockRows(int64_t rows, int64_t most) {
   const int64_t threads = std::max<int64_t>(1, at::get_num_threads());
-  const int64_t rounds = std::max<int64_t>(
-      1, (rows + threads * kProductBlockRows - 1) / (threads * kProductBlockRows));
+  most = std::max<int64_t>(1, most);
+  const int64_t rounds = std::max<int64_t>(1, (rows + threads * most - 1) / (threads * most));
   return std::max<int64_t>(1, (rows + threads * rounds - 1) / (threads * rounds));
 }
 

@@ -28,9 +28,9 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
 // on the calling thread, so that each thread can compute its own row blocks (the streamed
 // matching). Throw std::runtime_error if oneDNN fails.
 void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c);
-// GemmNTBf16's a and c may have row strides lda >= k and ldc >= n (0: k and n).
+// GemmNTBf16's a may have a row stride lda >= k (0: k).
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
-                int64_t lda = 0, int64_t ldc = 0);
+                int64_t lda = 0);
 
 // Rows per block of the per-thread blocked products (ProductBf16Rows, the fused layer output):
 // of 64, 128 and 256 (and 128-512 by result width), 256 ran the transformers' products fastest
@@ -38,10 +38,10 @@ void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int6
 // more often.
 constexpr int64_t kProductBlockRows = 256;
 
-// Block rows of at most kProductBlockRows that split `rows` into a multiple of the intra-op
-// threads' count of blocks, so that they all get the same work (4800 rows in 256-row blocks
-// left one thread 10 blocks and the other 9).
-int64_t BalancedBlockRows(int64_t rows);
+// Block rows of at most `most` (>= 1) that split `rows` into a multiple of the intra-op threads'
+// count of blocks, so that they all get the same work (4800 rows in 256-row blocks left one
+// thread 10 blocks and the other 9): the blocked products and the streamed matching's slabs.
+int64_t BalancedBlockRows(int64_t rows, int64_t most = kProductBlockRows);
 
 // x [N, in] (float32 or bf16 rows at one stride, e.g. a narrowed view; anything else is
 // widened to float32 first) times the bf16 filter w [out, in, 1, 1] from ProductWeight: bf16

@@ -113,6 +113,15 @@ TEST(MatrixProduct, BalancedBlocksSplitRowsEvenlyAmongThreads) {
     // No block much smaller than the others: the last one is at least block - blocks rows.
     EXPECT_GT(rows - (blocks - 1) * block, block - blocks) << rows;
   }
+  // A smaller bound (the streamed matching's slabs) is kept, with the same evenness.
+  for (const auto& [rows, most] :
+       {std::pair<int64_t, int64_t>{4800, 64}, {4800, 1}, {30000, 208}}) {
+    const int64_t block = BalancedBlockRows(rows, most);
+    const int64_t blocks = (rows + block - 1) / block;
+    EXPECT_LE(block, most);
+    EXPECT_GE(blocks, threads);
+    EXPECT_GT(rows - (blocks - 1) * block, block - blocks) << rows;
+  }
 }
 
 }  // namespace

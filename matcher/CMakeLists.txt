@@ -14,6 +14,7 @@ add_library(loflat_matcher
   feature_transformer.cc
   fine_matching.cc
   fine_preprocess.cc
+  fine_stage_kernel.cc
   flops.cc
   image_preprocess.cc
   inference_optimization.cc
@@ -78,6 +79,7 @@ if(LOFLAT_BUILD_TESTS)
     cpu_allocator_test.cc
     dual_softmax_kernel_test.cc
     fine_matching_test.cc
+    fine_stage_kernel_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc
     layer_norm_kernel_test.cc

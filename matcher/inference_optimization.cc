@@ -332,6 +332,18 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
                         w.norm2_eps, x.scalar_type(), /*residual=*/x);
 }
 
+std::vector<WindowLayerWeights> FastTransformer::WindowLayers() const {
+  if (dtype_ != torch::kBFloat16) {
+    throw std::logic_error("FastTransformer::WindowLayers: the transformer is not bf16");
+  }
+  std::vector<WindowLayerWeights> layers;
+  for (size_t i = 0; i < layers_.size(); ++i) {
+    const Layer& l = *layers_[i];
+    layers.push_back({config_.layers[i] == LayerType::kSelf, l.w_self, l.w_qh, l.w_kv, l.out});
+  }
+  return layers;
+}
+
 size_t FastTransformer::LeadingSelfLayers() const {
   size_t n = 0;
   while (n < config_.layers.size() && config_.layers[n] == LayerType::kSelf) ++n;
@@ -450,6 +462,14 @@ InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& o
   merge_win_w_ = ProductWeight(merge.slice(1, 0, cf), fine_dtype);
   merge_ctx_w_ = ProductWeight(merge.slice(1, cf, 2 * cf), fine_dtype);
   merge_b_ = Param(pre, "merge_feat.bias");
+  fused_fine_ = options.fused_fine_stage && fine_dtype == torch::kBFloat16 &&
+                config_.fine.transformer.attention == AttentionType::kLinear;
+  if (fused_fine_) {
+    fine_weights_.merge_window = merge_win_w_;
+    fine_weights_.layers = fine_->WindowLayers();
+    fine_weights_.heads = config_.fine.transformer.nhead;
+    fine_weights_.attention_eps = LinearAttentionImpl::kEps;
+  }
 }
 
 BackboneFeatures InferenceModel::ExtractFeatures(const torch::Tensor& image) const {
@@ -517,9 +537,11 @@ torch::Tensor InferenceModel::FuseWindows(const torch::Tensor& windows,
                                           const torch::Tensor& coarse) const {
   // merge_feat([windows, down_proj(coarse)]) with the concatenation split into two products,
   // the context half once per match instead of once per window token.
-  const torch::Tensor context =
-      Product(Product(coarse, down_w_).add_(down_b_), merge_ctx_w_).add_(merge_b_);
-  return Product(windows, merge_win_w_).add_(context.unsqueeze(1));
+  return Product(windows, merge_win_w_).add_(WindowContext(coarse).unsqueeze(1));
+}
+
+torch::Tensor InferenceModel::WindowContext(const torch::Tensor& coarse) const {
+  return Product(Product(coarse, down_w_).add_(down_b_), merge_ctx_w_).add_(merge_b_);
 }
 
 void InferenceModel::RefineFine(const torch::Tensor& fine0, const torch::Tensor& fine1,
@@ -538,6 +560,27 @@ void InferenceModel::RefineFine(const torch::Tensor& fine0, const torch::Tensor&
     return;
   }
   const int window = config_.fine.window;
+  const double radius_px = (window / 2) * ModelConfig::kFineStride;
+  if (fused_fine_) {
+    const auto source = [&](const torch::Tensor& fine, const torch::Tensor& ids, GridSize grid,
+                            const torch::Tensor& coarse_tokens) {
+      WindowSource s;
+      s.table = fine.permute({0, 2, 3, 1}).reshape({-1, fine.size(1)}).contiguous();
+      s.height = fine.size(2);
+      s.width = fine.size(3);
+      s.b_ids = matches.b_ids;
+      s.cell_ids = ids;
+      s.coarse_width = grid.width;
+      s.context = WindowContext(coarse_tokens.index({matches.b_ids, ids}));
+      return s;
+    };
+    out.expec_f = FusedFineStage(source(fine0, matches.i_ids, tokens.grid0, tokens.f0),
+                                 source(fine1, matches.j_ids, tokens.grid1, tokens.f1),
+                                 fine_weights_, window, kWindowStride)
+                      .expectation;
+    out.mkpts1_f = out.mkpts1_c + out.expec_f.slice(1, 0, 2) * radius_px;
+    return;
+  }
   const torch::Tensor w0 = GatherWindowsUnpadded(fine0, matches.b_ids, matches.i_ids, tokens.grid0,
                                                  window, kWindowStride);
   const torch::Tensor w1 = GatherWindowsUnpadded(fine1, matches.b_ids, matches.j_ids, tokens.grid1,
@@ -548,7 +591,6 @@ void InferenceModel::RefineFine(const torch::Tensor& fine0, const torch::Tensor&
                      FuseWindows(w1, tokens.f1.index({matches.b_ids, matches.j_ids})), {}, {},
                      window_grid, window_grid);
   out.expec_f = FineExpectation(t0, t1);
-  const double radius_px = (window / 2) * ModelConfig::kFineStride;
   out.mkpts1_f = out.mkpts1_c + out.expec_f.slice(1, 0, 2).to(torch::kFloat32) * radius_px;
 }
 

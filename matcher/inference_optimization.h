@@ -15,6 +15,7 @@
 
 #include "matcher/coarse_matching_streamed.h"
 #include "matcher/cpu_features.h"
+#include "matcher/fine_stage_kernel.h"
 #include "matcher/loflat_model.h"
 
 namespace loflat {
@@ -41,6 +42,9 @@ struct InferenceOptions {
   // loflat_bench --weights). All-bf16 is measured by loflat_bench (path bf16all).
   bool bf16_coarse_transformer = true;
   bool bf16_fine_stage = true;
+  // The bf16 fine stage run per block of matches in cache (FusedFineStage) rather than step by
+  // step over all matches; the same arithmetic except that its products' results stay float32.
+  bool fused_fine_stage = true;
   // The coarse similarity's product (float32 accumulation and output; the dual-softmax
   // reductions stay float32): sets matching.bf16_similarity.
   bool bf16_matching = true;
@@ -97,6 +101,8 @@ class FastTransformer {
   size_t LeadingSelfLayers() const;
   // x [B, N, C], unmasked tokens of one image each, through the leading self layers.
   torch::Tensor ForwardLeadingSelf(torch::Tensor x, GridSize grid) const;
+  // The layers' product filters for FusedFineStage (bf16 transformers only).
+  std::vector<WindowLayerWeights> WindowLayers() const;
 
  private:
   struct Layer;
@@ -151,6 +157,7 @@ class InferenceModel {
  private:
   torch::Tensor TokensOf(const torch::Tensor& coarse_map) const;  // position encoding, rows
   torch::Tensor FuseWindows(const torch::Tensor& windows, const torch::Tensor& coarse) const;
+  torch::Tensor WindowContext(const torch::Tensor& coarse) const;  // merge_feat's coarse share
 
   ModelConfig config_;
   Precision precision_;
@@ -160,6 +167,9 @@ class InferenceModel {
   torch::Tensor down_w_, down_b_;            // fine_preprocess.down_proj, as a Product filter
   torch::Tensor merge_win_w_, merge_ctx_w_;  // merge_feat split into window / context halves
   torch::Tensor merge_b_;
+  // The bf16 fine stage fused per block of matches (InferenceOptions::fused_fine_stage).
+  bool fused_fine_ = false;
+  FineStageWeights fine_weights_;
 };
 
 // GatherWindows without padding the whole map: out-of-map taps read a zero row. Same result.

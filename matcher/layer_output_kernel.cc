@@ -23,14 +23,29 @@ namespace {
   throw std::invalid_argument("FusedLayerOutput: " + what);
 }
 
-// acc = max(acc + hx, 0), rows of c.
-LOFLAT_MULTIVERSION void AddReluRows(float* acc, const uint16_t* hx, int64_t hx_stride,
-                                     int64_t rows, int64_t c) {
+// acc = max(acc + hx, 0), rows of c; hx float32 or bf16 bits.
+inline float HxValue(float v) {
+  return v;
+}
+inline float HxValue(uint16_t v) {
+  return Bf16BitsToFloat(v);
+}
+template <typename Hx>
+LOFLAT_INLINE void AddReluRowsBody(float* __restrict acc, const Hx* __restrict hx,
+                                   int64_t hx_stride, int64_t rows, int64_t c) {
   for (int64_t r = 0; r < rows; ++r) {
     for (int64_t j = 0; j < c; ++j) {
-      acc[r * c + j] = std::max(acc[r * c + j] + Bf16BitsToFloat(hx[r * hx_stride + j]), 0.0f);
+      acc[r * c + j] = std::max(acc[r * c + j] + HxValue(hx[r * hx_stride + j]), 0.0f);
     }
   }
+}
+LOFLAT_MULTIVERSION void AddReluRows(float* acc, const uint16_t* hx, int64_t hx_stride,
+                                     int64_t rows, int64_t c) {
+  AddReluRowsBody(acc, hx, hx_stride, rows, c);
+}
+LOFLAT_MULTIVERSION void AddReluRows(float* acc, const float* hx, int64_t hx_stride, int64_t rows,
+                                     int64_t c) {
+  AddReluRowsBody(acc, hx, hx_stride, rows, c);
 }
 
 const uint16_t* Bits(const torch::Tensor& t) {
@@ -55,47 +70,57 @@ void CheckRows(const torch::Tensor& t, const char* name, int64_t channels) {
 
 }  // namespace
 
-torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tensor& hx,
-                               const torch::Tensor& x, const LayerOutputWeights& w) {
-  RECORD_FUNCTION("loflat::FusedLayerOutput", std::vector<c10::IValue>({x}));
+LayerOutputBlock::LayerOutputBlock(const LayerOutputWeights& w) : w_(w) {
   for (const torch::Tensor* filter : {&w.merge, &w.mlp_m, &w.mlp2}) {
-    if (filter->scalar_type() != torch::kBFloat16 || !filter->is_contiguous() ||
-        filter->dim() < 2) {
+    if (!filter->defined() || filter->scalar_type() != torch::kBFloat16 ||
+        !filter->is_contiguous() || filter->dim() < 2) {
       Fail("the product filters must be contiguous bf16 [out, in, ...]");
     }
   }
-  const int64_t c = w.merge.size(0), hidden = w.mlp_m.size(0);
-  if (w.merge.size(1) != c || w.mlp_m.size(1) != c || w.mlp2.size(0) != c ||
-      w.mlp2.size(1) != hidden) {
+  c_ = w.merge.size(0);
+  hidden_ = w.mlp_m.size(0);
+  if (w.merge.size(1) != c_ || w.mlp_m.size(1) != c_ || w.mlp2.size(0) != c_ ||
+      w.mlp2.size(1) != hidden_) {
     Fail("merge [C, C], mlp_m [H, C] and mlp2 [C, H] do not fit together");
   }
   for (const torch::Tensor* p : {&w.norm1_weight, &w.norm1_bias, &w.norm2_weight, &w.norm2_bias}) {
-    if (p->numel() != c) Fail("the LayerNorms need C values");
-  }
-  CheckRows(attended, "attended", c);
-  CheckRows(hx, "hx", hidden);
-  CheckRows(x, "x", c);
-  if (attended.scalar_type() != torch::kFloat32 && attended.scalar_type() != torch::kBFloat16) {
-    Fail("attended must be float32 or bf16");
-  }
-  if (hx.scalar_type() != torch::kBFloat16) Fail("hx must be bf16");
-  if (x.scalar_type() != torch::kFloat32) Fail("x must be float32");
-  if (attended.sizes().slice(0, attended.dim() - 1) != x.sizes().slice(0, x.dim() - 1) ||
-      hx.sizes().slice(0, hx.dim() - 1) != x.sizes().slice(0, x.dim() - 1)) {
-    Fail("attended, hx and x must have the same leading sizes");
+    if (!p->defined() || p->numel() != c_) Fail("the LayerNorms need C values");
   }
   const auto params = [](const torch::Tensor& t) {
     return t.to(torch::kFloat32).contiguous().view({-1});
   };
-  const torch::Tensor n1w = params(w.norm1_weight), n1b = params(w.norm1_bias),
-                      n2w = params(w.norm2_weight), n2b = params(w.norm2_bias);
-  torch::Tensor out = torch::empty(x.sizes(), x.options());
-  const int64_t rows = x.numel() / c;
-  if (rows == 0) return out;
+  n1w_ = params(w.norm1_weight);
+  n1b_ = params(w.norm1_bias);
+  n2w_ = params(w.norm2_weight);
+  n2b_ = params(w.norm2_bias);
+}
 
-  const bool attended_bf16 = attended.scalar_type() == torch::kBFloat16;
-  const int64_t a_stride = RowStride(attended), hx_stride = RowStride(hx), x_stride = RowStride(x);
-  // LN over a block's float32 product rows (c wide), into out_rows.
+LayerOutputBlock::Scratch::Scratch(const LayerOutputBlock& block, int64_t rows)
+    : rows_(rows),
+      acc_(static_cast<size_t>(rows * std::max(block.c_, block.hidden_))),
+      norm_(static_cast<size_t>(2 * block.c_)),
+      message_(static_cast<size_t>(rows * block.c_)),
+      hidden_(static_cast<size_t>(rows * block.hidden_)) {}
+
+void LayerOutputBlock::Run(const uint16_t* a, int64_t lda, const float* hx, int64_t hx_stride,
+                           const float* x, int64_t x_stride, int64_t n, float* out,
+                           Scratch& scratch) const {
+  RunRows(a, lda, hx, hx_stride, x, x_stride, n, out, scratch);
+}
+
+void LayerOutputBlock::Run(const uint16_t* a, int64_t lda, const uint16_t* hx, int64_t hx_stride,
+                           const float* x, int64_t x_stride, int64_t n, float* out,
+                           Scratch& scratch) const {
+  RunRows(a, lda, hx, hx_stride, x, x_stride, n, out, scratch);
+}
+
+template <typename Hx>
+void LayerOutputBlock::RunRows(const uint16_t* a, int64_t lda, const Hx* hx, int64_t hx_stride,
+                               const float* x, int64_t x_stride, int64_t n, float* out,
+                               Scratch& scratch) const {
+  if (n > scratch.rows_) Fail("a block has more rows than its scratch");
+  const int64_t c = c_, hidden = hidden_;
+  // LN over the block's float32 product rows (c wide), into out_rows.
   const auto norm_rows = [c](const float* in, const float* residual, int64_t residual_stride,
                              const torch::Tensor& weight, const torch::Tensor& bias, double eps,
                              void* out_rows, bool out_bf16) {
@@ -112,14 +137,47 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
                          false,
                          out_bf16};
   };
+  float* const acc = scratch.acc_.data();
+  GemmNTBf16(a, Bits(w_.merge), n, c, c, acc, lda);
+  NormaliseLayerNormRows(
+      norm_rows(acc, nullptr, 0, n1w_, n1b_, w_.norm1_eps, scratch.message_.data(), true), 0, n,
+      scratch.norm_.data());
+  GemmNTBf16(scratch.message_.data(), Bits(w_.mlp_m), n, hidden, c, acc);
+  AddReluRows(acc, hx, hx_stride, n, hidden);
+  NarrowRowsToBf16(acc, hidden, n, hidden, scratch.hidden_.data(), hidden);
+  GemmNTBf16(scratch.hidden_.data(), Bits(w_.mlp2), n, c, hidden, acc);
+  NormaliseLayerNormRows(norm_rows(acc, x, x_stride, n2w_, n2b_, w_.norm2_eps, out, false), 0, n,
+                         scratch.norm_.data());
+}
+
+torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tensor& hx,
+                               const torch::Tensor& x, const LayerOutputWeights& w) {
+  RECORD_FUNCTION("loflat::FusedLayerOutput", std::vector<c10::IValue>({x}));
+  const LayerOutputBlock layer(w);
+  const int64_t c = layer.channels(), hidden = layer.hidden();
+  CheckRows(attended, "attended", c);
+  CheckRows(hx, "hx", hidden);
+  CheckRows(x, "x", c);
+  if (attended.scalar_type() != torch::kFloat32 && attended.scalar_type() != torch::kBFloat16) {
+    Fail("attended must be float32 or bf16");
+  }
+  if (hx.scalar_type() != torch::kBFloat16) Fail("hx must be bf16");
+  if (x.scalar_type() != torch::kFloat32) Fail("x must be float32");
+  if (attended.sizes().slice(0, attended.dim() - 1) != x.sizes().slice(0, x.dim() - 1) ||
+      hx.sizes().slice(0, hx.dim() - 1) != x.sizes().slice(0, x.dim() - 1)) {
+    Fail("attended, hx and x must have the same leading sizes");
+  }
+  torch::Tensor out = torch::empty(x.sizes(), x.options());
+  const int64_t rows = x.numel() / c;
+  if (rows == 0) return out;
+
+  const bool attended_bf16 = attended.scalar_type() == torch::kBFloat16;
+  const int64_t a_stride = RowStride(attended), hx_stride = RowStride(hx), x_stride = RowStride(x);
   const int64_t block = BalancedBlockRows(rows);
   const int64_t blocks = (rows + block - 1) / block;
   at::parallel_for(0, blocks, 1, [&](int64_t first, int64_t last) {
-    std::vector<float> acc(static_cast<size_t>(block * std::max(c, hidden)));
-    std::vector<float> norm_buf(static_cast<size_t>(2 * c));
+    LayerOutputBlock::Scratch scratch(layer, block);
     std::vector<uint16_t> a16(attended_bf16 ? 0 : static_cast<size_t>(block * c));
-    std::vector<uint16_t> message(static_cast<size_t>(block * c));
-    std::vector<uint16_t> hidden16(static_cast<size_t>(block * hidden));
     for (int64_t k = first; k < last; ++k) {
       const int64_t begin = k * block, n = std::min(rows, begin + block) - begin;
       // The epilogues' rows from memory (hx, the residual) are requested now so that they
@@ -136,18 +194,9 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
         NarrowRowsToBf16(attended.data_ptr<float>() + begin * a_stride, a_stride, n, c, a16.data(),
                          c);
       }
-      GemmNTBf16(a, Bits(w.merge), n, c, c, acc.data(), lda);
-      const LayerNormRows norm1 =
-          norm_rows(acc.data(), nullptr, 0, n1w, n1b, w.norm1_eps, message.data(), true);
-      NormaliseLayerNormRows(norm1, 0, n, norm_buf.data());
-      GemmNTBf16(message.data(), Bits(w.mlp_m), n, hidden, c, acc.data());
-      AddReluRows(acc.data(), Bits(hx) + begin * hx_stride, hx_stride, n, hidden);
-      NarrowRowsToBf16(acc.data(), hidden, n, hidden, hidden16.data(), hidden);
-      GemmNTBf16(hidden16.data(), Bits(w.mlp2), n, c, hidden, acc.data());
-      const LayerNormRows norm2 =
-          norm_rows(acc.data(), x.data_ptr<float>() + begin * x_stride, x_stride, n2w, n2b,
-                    w.norm2_eps, out.data_ptr<float>() + begin * c, false);
-      NormaliseLayerNormRows(norm2, 0, n, norm_buf.data());
+      layer.Run(a, lda, Bits(hx) + begin * hx_stride, hx_stride,
+                x.data_ptr<float>() + begin * x_stride, x_stride, n,
+                out.data_ptr<float>() + begin * c, scratch);
     }
   });
   return out;

@@ -461,6 +461,29 @@ void ApplyKv(const float* q, int64_t q_stride, int64_t l, int64_t dh, const floa
    dq, dk, dv, d_stride, w)
 LOFLAT_HEAD_SIZE_VARIANTS_32(BackwardHead, LOFLAT_BACKWARD_ARGS, LOFLAT_BACKWARD_CALL)
 
+// elu(x) + 1 attention of gathered rows (k, v: s rows, q: l rows, each `width` = heads * dh
+// wide, dense) into ob (l rows of width); `sums` holds the scratch past the rows (see
+// EluWindowScratchFloats). k and q are mapped in place.
+void AttendGathered(float* kb, const float* vb, float* qb, int64_t s, int64_t l, int64_t width,
+                    int64_t heads, float kv_scale, float k_scale, float out_scale, float eps,
+                    float* ob, float* sums) {
+  const int64_t dh = width / heads;
+  float* const kv = sums;
+  float* const ksum = kv + dh * dh;
+  float* const num = ksum + dh;
+  float* const scratch = num + dh;
+  EluPlusOneInPlace(kb, s * width, scratch);
+  EluPlusOneInPlace(qb, l * width, scratch);
+  for (int64_t h = 0; h < heads; ++h) {
+    std::fill(kv, kv + dh * dh, 0.0f);
+    std::fill(ksum, ksum + dh, 0.0f);
+    AccumulateKv(kb + h * dh, width, vb + h * dh, width, s, dh, kv, ksum);
+    for (int64_t i = 0; i < dh * dh; ++i) kv[i] *= kv_scale;
+    for (int64_t i = 0; i < dh; ++i) ksum[i] *= k_scale;
+    ApplyKv(qb + h * dh, width, l, dh, kv, ksum, out_scale, eps, ob + h * dh, width, num);
+  }
+}
+
 }  // namespace
 
 torch::Tensor FusedLinearAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
@@ -577,34 +600,18 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q_in, const torch::Te
   const int64_t width = task_heads * dh;  // channels of a task
   const int64_t grain = std::max<int64_t>(1, 4096 / std::max<int64_t>(1, (s + l) * width * dh));
   at::parallel_for(0, batch * groups, grain, [&](int64_t begin, int64_t end) {
-    const auto n2 = static_cast<size_t>(dh * dh), n1 = static_cast<size_t>(dh);
-    const auto ns = static_cast<size_t>(s * width), nl = static_cast<size_t>(l * width);
-    // kv, ksum, num, then the rows: k, v, q, out and the exponential's scratch.
-    std::vector<float> buf(n2 + 2 * n1 + 2 * ns + 2 * nl + std::max(ns, nl));
-    float* kv = buf.data();
-    float* ksum = kv + n2;
-    float* num = ksum + n1;
-    float* kb = num + n1;
-    float* vb = kb + ns;
-    float* qb = vb + ns;
-    float* ob = qb + nl;
-    float* scratch = ob + nl;
+    std::vector<float> buf(EluWindowScratchFloats(l, s, width, task_heads));
+    float* const kb = buf.data();
+    float* const vb = kb + s * width;
+    float* const qb = vb + s * width;
+    float* const ob = qb + l * width;
+    float* const sums = ob + l * width;
     for (int64_t task = begin; task < end; ++task) {
       const int64_t b = task / groups, first = task % groups * width;
       Gather(kv_rows, b, first, s, width, kb);
       Gather(vv, b, first, s, width, vb);
       Gather(qv, b, first, l, width, qb);
-      EluPlusOneInPlace(kb, s * width, scratch);
-      EluPlusOneInPlace(qb, l * width, scratch);
-      const float a = kvs[b], ks = kss[b];
-      for (int64_t h = 0; h < task_heads; ++h) {
-        std::fill(kv, kv + n2, 0.0f);
-        std::fill(ksum, ksum + n1, 0.0f);
-        AccumulateKv(kb + h * dh, width, vb + h * dh, width, s, dh, kv, ksum);
-        for (size_t i = 0; i < n2; ++i) kv[i] *= a;
-        for (size_t i = 0; i < n1; ++i) ksum[i] *= ks;
-        ApplyKv(qb + h * dh, width, l, dh, kv, ksum, out_scale, eps, ob + h * dh, width, num);
-      }
+      AttendGathered(kb, vb, qb, s, l, width, task_heads, kvs[b], kss[b], out_scale, eps, ob, sums);
       const int64_t at = b * l * c + first;
       if (out_bf16) {
         ScatterRows(ob, l, width, static_cast<uint16_t*>(op) + at, c);
@@ -902,6 +909,27 @@ torch::Tensor FusedFocusedLinearAttention(const torch::Tensor& q_in, const torch
     }
   });
   return out;
+}
+
+size_t EluWindowScratchFloats(int64_t l, int64_t s, int64_t c, int64_t heads) {
+  const int64_t dh = c / heads;
+  // k, v, q and out rows, then K V, the key sum, the numerators and the exponential's scratch.
+  return static_cast<size_t>(2 * s * c + 2 * l * c + dh * dh + 2 * dh + std::max(s, l) * c);
+}
+
+void EluWindowAttention(const EluWindowRows& rows, int64_t heads, float* scratch) {
+  const int64_t c = rows.c, s = rows.s, l = rows.l;
+  float* const kb = scratch;
+  float* const vb = kb + s * c;
+  float* const qb = vb + s * c;
+  float* const ob = qb + l * c;
+  GatherRows(rows.k, rows.k_stride, s, c, kb);
+  GatherRows(rows.v, rows.v_stride, s, c, vb);
+  GatherRows(rows.q, rows.q_stride, l, c, qb);
+  const auto length = static_cast<float>(s);
+  AttendGathered(kb, vb, qb, s, l, c, heads, 1.0f / length, 1.0f, length,
+                 static_cast<float>(rows.eps), ob, ob + l * c);
+  ScatterRows(ob, l, c, rows.out, rows.out_stride);
 }
 
 }  // namespace loflat

@@ -49,6 +49,25 @@ torch::Tensor FusedEluLinearAttention(const torch::Tensor& q, const torch::Tenso
                                       const LinearAttentionScales& scales,
                                       torch::ScalarType out_type);
 
+// FusedEluLinearAttention of one window on the calling thread, for kernels that hold its rows
+// (the fused fine stage): q (l rows), k and v (s rows) float32, c = heads * head_dim wide, at row
+// strides; scales as the fine stage's (1 / s for K V, 1 for the key sum, s for the output); out
+// l rows of bf16 bits at out_stride. `scratch` holds EluWindowScratchFloats(l, s, c, heads).
+struct EluWindowRows {
+  const float* q;
+  int64_t q_stride;
+  const float* k;
+  int64_t k_stride;
+  const float* v;
+  int64_t v_stride;
+  int64_t l, s, c;
+  double eps;
+  uint16_t* out;
+  int64_t out_stride;
+};
+size_t EluWindowScratchFloats(int64_t l, int64_t s, int64_t c, int64_t heads);
+void EluWindowAttention(const EluWindowRows& rows, int64_t heads, float* scratch);
+
 // Gradients of FusedLinearAttention's output with respect to q, k and v (float32, contiguous),
 // for `grad_out` [B, L, C]. Recomputes K V per head instead of storing it.
 struct LinearAttentionGrads {

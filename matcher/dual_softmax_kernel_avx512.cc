@@ -16,6 +16,38 @@ namespace {
 constexpr int64_t kRowStep = 16;
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
+// One exponential per entry instead of two: with the step's largest row maximum T,
+// e^(s - M_j) = e^(s - m_r) e^(m_r - T) e^(T - M_j), so each entry's row term e^(s - m_r), weighted
+// by its row's e^(m_r - T), sums into the step's column totals z_j, which take e^(T - M_j) once
+// per column. Used while every column maximum M_j is within kSharedExpRange of T: then
+// e^(T - M_j) cannot overflow, and a row whose e^(m_r - T) underflows (m_r < T - 87) adds at
+// most e^(m_r - M_j) < e^-47 of a column's sum. z holds cols floats.
+constexpr float kSharedExpRange = 40.0f;
+
+LOFLAT_AVX512 void SharedExpStep(const float* sim, int64_t rows, int64_t cols, const float* row_max,
+                                 float top, float* row_lse, ColumnLseState columns, float* z) {
+  std::fill(z, z + cols, 0.0f);
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* s = sim + r * cols;
+    const __m512 m = _mm512_set1_ps(row_max[r]);
+    const __m512 weight = _mm512_set1_ps(std::exp(row_max[r] - top));
+    __m512 row_sum = _mm512_setzero_ps();
+    for (int64_t j = 0; j < cols; j += kLanes) {
+      const __mmask16 in = Lanes(j, cols);
+      const __m512 e = Exp(_mm512_sub_ps(Load(s + j, in), m));
+      row_sum = _mm512_mask_add_ps(row_sum, in, row_sum, e);
+      Store(z + j, in, _mm512_fmadd_ps(e, weight, Load(z + j, in)));
+    }
+    row_lse[r] = row_max[r] + std::log(_mm512_reduce_add_ps(row_sum));
+  }
+  const __m512 t = _mm512_set1_ps(top);
+  for (int64_t j = 0; j < cols; j += kLanes) {
+    const __mmask16 in = Lanes(j, cols);
+    const __m512 scale = Exp(_mm512_sub_ps(t, Load(columns.max + j, in)));
+    Store(columns.sum + j, in, _mm512_fmadd_ps(Load(z + j, in), scale, Load(columns.sum + j, in)));
+  }
+}
+
 }  // namespace
 
 LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
@@ -41,6 +73,7 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
       row_max[r - r0] = _mm512_reduce_max_ps(m);
     }
     // The sums so far rescaled to the new maxima (from the initial -inf: e^-87 times 0).
+    __m512 lowest = _mm512_set1_ps(std::numeric_limits<float>::infinity());
     for (int64_t j = 0; j < cols; j += kLanes) {
       const __mmask16 in = Lanes(j, cols);
       const __m512 old_max = Load(col_max + j, in);
@@ -48,6 +81,13 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
       const __m512 sum = Load(col_sum + j, in);
       Store(col_sum + j, in, _mm512_mul_ps(sum, Exp(_mm512_sub_ps(old_max, new_max))));
       Store(col_max + j, in, new_max);
+      lowest = _mm512_mask_min_ps(lowest, in, lowest, new_max);
+    }
+    const float top = *std::max_element(row_max, row_max + (r1 - r0));
+    if (top - _mm512_reduce_min_ps(lowest) <= kSharedExpRange) {
+      SharedExpStep(sim + r0 * cols, r1 - r0, cols, row_max, top, row_lse + r0, columns,
+                    scratch + cols);
+      continue;
     }
     for (int64_t r = r0; r < r1; ++r) {
       const float* s = sim + r * cols;

@@ -34,10 +34,10 @@ struct Sim {
   torch::Tensor values;  // [rows, cols] float32
 };
 
-Sim RandomSim(int64_t rows, int64_t cols, uint64_t seed) {
+Sim RandomSim(int64_t rows, int64_t cols, uint64_t seed, double spread = 12) {
   torch::manual_seed(seed);
   // Wide range, as with temperature 0.1: entries far below the row and column maxima too.
-  return {rows, cols, torch::randn({rows, cols}) * 12};
+  return {rows, cols, torch::randn({rows, cols}) * spread};
 }
 
 // Row log-sum-exps written directly and the column state of each part merged, for rows split
@@ -56,12 +56,18 @@ void RunLse(const Sim& s, int64_t split, std::vector<float>& row_lse, std::vecto
   FinishColumnLse({max_a.data(), sum_a.data()}, c, col_lse.data());
 }
 
-TEST(DualSoftmaxKernel, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
+// The AVX-512 pass takes one of two branches per 16-row step, by how far its column maxima lie
+// below its largest row maximum: spreads 12 and 7 give steps of both (a mutation of either branch
+// fails them), spread 3 only the shared-exponential one.
+class DualSoftmaxLse : public ::testing::TestWithParam<double> {};
+
+TEST_P(DualSoftmaxLse, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
   // Sizes off the 16 lanes and the 16-row step; splits at 0 (one part empty) and inside.
   for (const KernelIsa isa : AvailableKernelIsas()) {
     const ScopedKernelIsa scoped(isa);
-    for (const auto& [rows, cols] : {std::pair<int64_t, int64_t>{41, 37}, {16, 16}, {3, 70}}) {
-      const Sim s = RandomSim(rows, cols, 3 + rows);
+    for (const auto& [rows, cols] :
+         {std::pair<int64_t, int64_t>{41, 37}, {16, 16}, {3, 70}, {160, 300}}) {
+      const Sim s = RandomSim(rows, cols, 3 + rows, GetParam());
       const torch::Tensor sim64 = s.values.to(torch::kFloat64);
       const torch::Tensor ref_rows = torch::logsumexp(sim64, 1),
                           ref_cols = torch::logsumexp(sim64, 0);
@@ -77,6 +83,8 @@ TEST(DualSoftmaxKernel, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Spreads, DualSoftmaxLse, ::testing::Values(12.0, 7.0, 3.0));
 
 TEST(DualSoftmaxKernel, RowCandidatesAreTheEntriesAboveTheRowFloor) {
   const Sim s = RandomSim(19, 53, 21);  // 53 columns: three whole lanes and a tail

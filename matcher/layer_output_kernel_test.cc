@@ -134,5 +134,31 @@ TEST(FusedLayerOutputTest, RejectsInconsistentInput) {
             0);
 }
 
+// The per-block entry point: float32 hx that bf16 holds exactly gives FusedLayerOutput's bits
+// for its bf16 hx, also when the output overwrites the residual rows in place.
+TEST(LayerOutputBlock, FloatHxAndInPlaceOutputEqualTheTensorKernel) {
+  if (!CpuHasAvx512Bf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  torch::manual_seed(23);
+  const int64_t c = 32, hidden = 64, rows = 75;
+  const Layer l = RandomLayer(c, hidden);
+  const torch::Tensor a = torch::randn({rows, c}).to(torch::kBFloat16);
+  const torch::Tensor hx = torch::randn({rows, hidden}).to(torch::kBFloat16);
+  const torch::Tensor x = torch::randn({rows, c});
+  const torch::Tensor expected = FusedLayerOutput(a, hx, x, l.w);
+  const LayerOutputBlock block(l.w);
+  EXPECT_EQ(block.channels(), c);
+  EXPECT_EQ(block.hidden(), hidden);
+  LayerOutputBlock::Scratch scratch(block, rows);
+  const torch::Tensor hx32 = hx.to(torch::kFloat32);
+  torch::Tensor y = x.clone();
+  block.Run(static_cast<const uint16_t*>(a.data_ptr()), c, hx32.data_ptr<float>(), hidden,
+            y.data_ptr<float>(), c, rows, y.data_ptr<float>(), scratch);
+  EXPECT_TRUE(torch::equal(y, expected));
+  LayerOutputBlock::Scratch small(block, rows - 1);
+  EXPECT_THROW(block.Run(static_cast<const uint16_t*>(a.data_ptr()), c, hx32.data_ptr<float>(),
+                         hidden, y.data_ptr<float>(), c, rows, y.data_ptr<float>(), small),
+               std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace loflat

@@ -219,6 +219,36 @@ TEST(FusedEluLinearAttentionTest, ReadsBf16SlicesOfOneProductAndRefusesBadInput)
                std::invalid_argument);
 }
 
+// One window on the calling thread from strided float32 rows (a fused product's q, k, v slices)
+// into strided bf16 rows: FusedEluLinearAttention's window, narrowed.
+TEST(EluWindowAttentionTest, EqualsTheTensorKernelOnOneWindow) {
+  torch::manual_seed(29);
+  const int64_t c = 32, heads = 2, l = 25, s = 25;
+  const torch::Tensor p = torch::randn({1, l, 3 * c});  // q, k, v side by side
+  const torch::Tensor q = p.narrow(2, 0, c), k = p.narrow(2, c, c), v = p.narrow(2, 2 * c, c);
+  const LinearAttentionScales sc{torch::full({1}, 1.0 / s), torch::ones({1}),
+                                 static_cast<double>(s), 1e-6};
+  const torch::Tensor expected = FusedEluLinearAttention(q, k, v, heads, sc, torch::kBFloat16);
+  torch::Tensor out = torch::zeros({l, 2 * c}, torch::kBFloat16);  // rows at stride 2C
+  std::vector<float> scratch(EluWindowScratchFloats(l, s, c, heads));
+  const float* base = p.data_ptr<float>();
+  const EluWindowRows rows{base,
+                           3 * c,
+                           base + c,
+                           3 * c,
+                           base + 2 * c,
+                           3 * c,
+                           l,
+                           s,
+                           c,
+                           1e-6,
+                           static_cast<uint16_t*>(out.data_ptr()),
+                           2 * c};
+  EluWindowAttention(rows, heads, scratch.data());
+  EXPECT_TRUE(torch::equal(out.narrow(1, 0, c), expected[0]));
+  EXPECT_TRUE(torch::equal(out.narrow(1, c, c), torch::zeros({l, c}, torch::kBFloat16)));
+}
+
 TEST(FusedEluFeatureMapTest, EqualsEluPlusOneInFloatAndBf16) {
   torch::manual_seed(13);
   // Wide range: the exponential's domain far below zero, and values either side of it.

@@ -15,7 +15,10 @@
 
 // Block size: 8 matches (200 rows per window side for 5x5 windows) keep a self layer's product
 // (200 x 640 floats at C 128) and the block's features in the 1 MB L2 of this machine's cores;
-// oneDNN's gemm reaches 720 GFLOP/s (2 threads) at 200 x 640 x 128 against 610 at 50 rows.
+// oneDNN's gemm reaches 720 GFLOP/s (2 threads) at 200 x 640 x 128 against 610 at 50 rows. The
+// loflat fine stage (1,000 matches, 2 threads, two runs each) took 69-70 ms with blocks of 2
+// matches, 65-73 with 4, 64-65 with 8, 63-64 with 12 and 65-66 with 16; loflat-s 21-22 ms with 4
+// to 24.
 
 namespace loflat {
 namespace {
@@ -89,12 +92,14 @@ struct BlockRows {
         products(static_cast<size_t>(rows * 5 * c)),
         attended(static_cast<size_t>(rows * c)),
         attention(EluWindowScratchFloats(taps, taps, c, heads)),
+        heat(static_cast<size_t>(taps)),
         output(layer, rows) {}
   std::vector<uint16_t> in16;  // a product's bf16 input
   std::vector<float> x[2];     // the two sides' features
   std::vector<float> products;
   std::vector<uint16_t> attended;
   std::vector<float> attention;
+  std::vector<double> heat;  // one window's similarities
   LayerOutputBlock::Scratch output;
 };
 
@@ -125,12 +130,12 @@ class FineBlocks {
     }
   }
 
-  // FineExpectation of match `first + k`'s final features into e (3 floats).
-  void Expectation(const BlockRows& rows, int64_t k, float* e) const {
+  // FineExpectation of the block's match k from its final features into e (3 floats).
+  void Expectation(BlockRows& rows, int64_t k, float* e) const {
     const float* centre = rows.x[0].data() + (k * taps_ + taps_ / 2) * c_;
     const float* f1 = rows.x[1].data() + k * taps_ * c_;
     const double inv_sqrt_c = 1.0 / std::sqrt(static_cast<double>(c_));
-    std::vector<double> sim(static_cast<size_t>(taps_));
+    std::vector<double>& sim = rows.heat;
     double top = -INFINITY;
     for (int64_t t = 0; t < taps_; ++t) {
       double dot = 0;

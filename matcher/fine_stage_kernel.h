@@ -57,7 +57,7 @@ FineStageResult FusedFineStage(const WindowSource& source0, const WindowSource& 
                                const FineStageWeights& weights, int window, int stride,
                                bool keep_features = false);
 
-// Matches per thread block: of 4, 8 and 12, see the .cc.
+// Matches per thread block (the sizes measured are listed in the .cc).
 constexpr int64_t kFineStageBlockMatches = 8;
 
 }  // namespace loflat

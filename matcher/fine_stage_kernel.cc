@@ -12,6 +12,7 @@
 #include "matcher/bf16_narrowing.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/matrix_product.h"
+#include "matcher/window_rows.h"
 
 // Block size: 8 matches (200 rows per window side for 5x5 windows) keep a self layer's product
 // (200 x 640 floats at C 128) and the block's features in the 1 MB L2 of this machine's cores;
@@ -166,30 +167,16 @@ class FineBlocks {
 
   // The window rows narrowed into rows.in16, then x = merge_window(rows) + context.
   void Merge(const Side& side, int64_t first, int64_t count, BlockRows& rows, float* x) const {
-    const int64_t c = c_, radius = window_ / 2;
+    const int64_t c = c_;
     const int64_t* b = side.b_ids.data_ptr<int64_t>();
     const int64_t* ids = side.cell_ids.data_ptr<int64_t>();
     const auto row_bytes = static_cast<size_t>(c) * (side.bf16 ? 2 : 4);
     const auto* table = static_cast<const char*>(side.table.data_ptr());
     // float32 rows are staged in x (overwritten by the product) and narrowed at once.
     auto* dst = side.bf16 ? reinterpret_cast<char*>(rows.in16.data()) : reinterpret_cast<char*>(x);
-    for (int64_t k = 0; k < count; ++k) {
-      const int64_t m = first + k;
-      const int64_t yc = ids[m] / side.coarse_width * stride_;
-      const int64_t xc = ids[m] % side.coarse_width * stride_;
-      for (int64_t dy = -radius; dy <= radius; ++dy) {
-        for (int64_t dx = -radius; dx <= radius; ++dx, dst += row_bytes) {
-          const int64_t y = yc + dy, xx = xc + dx;
-          if (y < 0 || y >= side.height || xx < 0 || xx >= side.width) {
-            std::memset(dst, 0, row_bytes);  // zero bits are 0 in float32 and bf16
-          } else {
-            std::memcpy(
-                dst,
-                table + static_cast<size_t>((b[m] * side.height + y) * side.width + xx) * row_bytes,
-                row_bytes);
-          }
-        }
-      }
+    for (int64_t m = first; m < first + count; ++m) {
+      dst = CopyWindowRows(table, row_bytes, side.height, side.width, b[m], ids[m],
+                           side.coarse_width, stride_, window_, dst);
     }
     const int64_t n = count * taps_;
     if (!side.bf16) NarrowRowsToBf16(x, c, n, c, rows.in16.data(), c);

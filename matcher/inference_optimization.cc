@@ -16,6 +16,7 @@
 #include "matcher/matrix_product.h"
 #include "matcher/position_encoding.h"
 #include "matcher/resnet_fpn.h"
+#include "matcher/window_rows.h"
 
 namespace loflat {
 namespace {
@@ -393,41 +394,34 @@ std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f
 // ---------------------------------------------------------------------------------------------
 // The whole model
 
+namespace {
+
+// [B, C, H, W] maps as [B * H * W, C] rows of channels: a view of channels-last maps, one copy
+// otherwise.
+torch::Tensor PositionRows(const torch::Tensor& feat) {
+  return feat.permute({0, 2, 3, 1}).reshape({-1, feat.size(1)}).contiguous();
+}
+
+}  // namespace
+
 torch::Tensor GatherWindowsUnpadded(const torch::Tensor& feat, const torch::Tensor& b_ids,
                                     const torch::Tensor& ids, GridSize coarse_grid, int window,
                                     int stride) {
-  const int64_t batch = feat.size(0), channels = feat.size(1);
-  const int64_t hf = feat.size(2), wf = feat.size(3), radius = window / 2;
+  const int64_t channels = feat.size(1), hf = feat.size(2), wf = feat.size(3);
   const int64_t m = ids.size(0), taps = int64_t{window} * window;
-  // Rows of channels: a view of channels-last maps, one copy otherwise.
-  const torch::Tensor table =
-      feat.permute({0, 2, 3, 1}).reshape({batch * hf * wf, channels}).contiguous();
+  const torch::Tensor table = PositionRows(feat);
   torch::Tensor out = torch::empty({m, taps, channels}, table.options());
   const torch::Tensor b_c = b_ids.to(torch::kLong).contiguous();
   const torch::Tensor id_c = ids.to(torch::kLong).contiguous();
   const int64_t* bp = b_c.data_ptr<int64_t>();
   const int64_t* ip = id_c.data_ptr<int64_t>();
-  // Plain row copies by bytes (the same for every dtype; zero bits are 0 in float and bf16):
-  // index_select followed by a masking multiply cost about 15 ms per 1000 loflat windows.
   const auto row_bytes = static_cast<size_t>(channels * table.element_size());
   const auto* src = static_cast<const char*>(table.data_ptr());
   auto* dst = static_cast<char*>(out.data_ptr());
   at::parallel_for(0, m, 16, [&](int64_t begin, int64_t end) {
     for (int64_t k = begin; k < end; ++k) {
-      const int64_t yc = ip[k] / coarse_grid.width * stride;
-      const int64_t xc = ip[k] % coarse_grid.width * stride;
-      char* o = dst + static_cast<size_t>(k * taps) * row_bytes;
-      for (int64_t dy = -radius; dy < window - radius; ++dy) {
-        for (int64_t dx = -radius; dx < window - radius; ++dx, o += row_bytes) {
-          const int64_t y = yc + dy, x = xc + dx;
-          if (y < 0 || y >= hf || x < 0 || x >= wf) {
-            std::memset(o, 0, row_bytes);
-          } else {
-            std::memcpy(o, src + static_cast<size_t>((bp[k] * hf + y) * wf + x) * row_bytes,
-                        row_bytes);
-          }
-        }
-      }
+      CopyWindowRows(src, row_bytes, hf, wf, bp[k], ip[k], coarse_grid.width, stride, window,
+                     dst + static_cast<size_t>(k * taps) * row_bytes);
     }
   });
   return out;
@@ -565,7 +559,7 @@ void InferenceModel::RefineFine(const torch::Tensor& fine0, const torch::Tensor&
     const auto source = [&](const torch::Tensor& fine, const torch::Tensor& ids, GridSize grid,
                             const torch::Tensor& coarse_tokens) {
       WindowSource s;
-      s.table = fine.permute({0, 2, 3, 1}).reshape({-1, fine.size(1)}).contiguous();
+      s.table = PositionRows(fine);
       s.height = fine.size(2);
       s.width = fine.size(3);
       s.b_ids = matches.b_ids;

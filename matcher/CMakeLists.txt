@@ -16,6 +16,7 @@ add_library(loflat_matcher
   fine_preprocess.cc
   fine_stage_kernel.cc
   flops.cc
+  focused_attention_kernel.cc
   image_preprocess.cc
   inference_optimization.cc
   layer_norm_kernel.cc
@@ -80,6 +81,7 @@ if(LOFLAT_BUILD_TESTS)
     dual_softmax_kernel_test.cc
     fine_matching_test.cc
     fine_stage_kernel_test.cc
+    focused_attention_kernel_test.cc
     image_preprocess_test.cc
     inference_optimization_test.cc
     layer_norm_kernel_test.cc

@@ -10,6 +10,7 @@
 #include "matcher/bf16_conversion.h"
 #include "matcher/cpu_features.h"
 #include "matcher/fine_matching.h"
+#include "matcher/focused_attention_kernel.h"
 #include "matcher/layer_norm_kernel.h"
 #include "matcher/layer_output_kernel.h"
 #include "matcher/linear_attention_kernel.h"
@@ -213,8 +214,8 @@ struct FastTransformer::Layer {
 };
 
 FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfig& config,
-                                 torch::ScalarType dtype)
-    : config_(config), dtype_(dtype) {
+                                 torch::ScalarType dtype, bool fused_bf16_attention)
+    : config_(config), dtype_(dtype), fused_bf16_attention_(fused_bf16_attention) {
   torch::NoGradGuard no_grad;
   const ModuleMap modules = transformer.named_modules();
   const int64_t c = config.d_model;
@@ -264,11 +265,26 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
         {torch::full({b}, 1.0 / length), torch::ones({b}), length, LinearAttentionImpl::kEps},
         dtype_);
   }
+  LinearAttentionScales scales;
+  scales.eps = FocusedLinearAttentionImpl::kEps;
+  if (focused) {
+    // Means over the valid keys.
+    scales.kv_scale = kv_mask.defined() ? 1.0 / kv_mask.sum(1).clamp_min(1).to(torch::kFloat32)
+                                        : torch::full({b}, 1.0 / static_cast<double>(s));
+    scales.k_scale = scales.kv_scale;
+  }
+  const FocusedFeatureMap map{layer.kernel_scale, config_.focusing_factor,
+                              FocusedLinearAttentionImpl::kKernelEps};
+  if (focused && fused_bf16_attention_ && q_grid == kv_grid &&
+      FocusedAttentionBf16Applies(q_in, k_in, v_in, h)) {
+    // In bf16 for the bf16 merge product, which would round it anyway.
+    return FusedFocusedAttentionBf16(q_in, k_in, v_in, h, map, q_mask, kv_mask, scales,
+                                     {layer.dwc_w, layer.dwc_b, kv_grid.height, kv_grid.width},
+                                     dtype_);
+  }
   // v feeds both the attention sums and the depth-wise branch: widened once (a bf16 product's
   // slice comes out as contiguous float32 rows).
   const torch::Tensor v = ToFloat32(ApplyMask(v_in, kv_mask));
-  LinearAttentionScales scales;
-  scales.eps = FocusedLinearAttentionImpl::kEps;
   if (!focused) {
     // LoFTR's attention with masks (the loftr preset's coarse level on padded pairs).
     scales.kv_scale = torch::full({b}, 1.0 / static_cast<double>(s));
@@ -277,12 +293,6 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
     return FusedLinearAttention(FusedEluFeatureMap(q_in, q_mask), FusedEluFeatureMap(k_in, kv_mask),
                                 v, h, scales);
   }
-  // Means over the valid keys.
-  scales.kv_scale = kv_mask.defined() ? 1.0 / kv_mask.sum(1).clamp_min(1).to(torch::kFloat32)
-                                      : torch::full({b}, 1.0 / static_cast<double>(s));
-  scales.k_scale = scales.kv_scale;
-  const FocusedFeatureMap map{layer.kernel_scale, config_.focusing_factor,
-                              FocusedLinearAttentionImpl::kKernelEps};
   torch::Tensor out = FusedFocusedLinearAttention(q_in, k_in, v, h, map, q_mask, kv_mask, scales);
 
   // Depth-wise branch: v [B, S, C] is already a channels-last [B, C, Hs, Ws] image, and the
@@ -444,7 +454,8 @@ InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& o
   const auto pick = [&](bool bf16) { return bf16 ? dtype : torch::kFloat32; };
   options_.matching.bf16_similarity = pick(options.bf16_matching) == torch::kBFloat16;
   coarse_ = std::make_unique<FastTransformer>(*FindModule(children, "loftr_coarse"), config_.coarse,
-                                              pick(options.bf16_coarse_transformer));
+                                              pick(options.bf16_coarse_transformer),
+                                              options.fused_bf16_attention);
   const torch::ScalarType fine_dtype = pick(options.bf16_fine_stage);
   fine_ = std::make_unique<FastTransformer>(*FindModule(children, "loftr_fine"),
                                             config_.fine.transformer, fine_dtype);

@@ -45,6 +45,10 @@ struct InferenceOptions {
   // The bf16 fine stage run per block of matches in cache (FusedFineStage) rather than step by
   // step over all matches; the same arithmetic except that its products' results stay float32.
   bool fused_fine_stage = true;
+  // The bf16 coarse transformer's focused attention and depth-wise branch as one AVX512-BF16
+  // kernel (FusedFocusedAttentionBf16: bf16 dot products, v read as the product's bf16 rows)
+  // rather than float32 sums, oneDNN's depth-wise convolution and an add.
+  bool fused_bf16_attention = true;
   // The coarse similarity's product (float32 accumulation and output; the dual-softmax
   // reductions stay float32): sets matching.bf16_similarity.
   bool bf16_matching = true;
@@ -90,8 +94,9 @@ class FusedBackbone {
 // The coarse or fine FeatureTransformer with fused products; tokens stay float32.
 class FastTransformer {
  public:
+  // fused_bf16_attention: InferenceOptions::fused_bf16_attention.
   FastTransformer(torch::nn::Module& transformer, const TransformerConfig& config,
-                  torch::ScalarType dtype);
+                  torch::ScalarType dtype, bool fused_bf16_attention = true);
   // From layer `first` on: the layers before it have already been applied to f0 and f1.
   std::pair<torch::Tensor, torch::Tensor> Forward(torch::Tensor f0, torch::Tensor f1,
                                                   torch::Tensor mask0, torch::Tensor mask1,
@@ -116,6 +121,7 @@ class FastTransformer {
 
   TransformerConfig config_;
   torch::ScalarType dtype_;
+  bool fused_bf16_attention_;
   std::vector<std::shared_ptr<const Layer>> layers_;
 };
 

@@ -134,6 +134,40 @@ TEST_P(FastPathPreset, FastTransformerEqualsTheReference) {
   EXPECT_THROW(fast.TransformImageTokens(t0, t1, {}, {}, {5, 8}, grid), std::invalid_argument);
 }
 
+// The bf16 transformer with its focused attention as one kernel (FusedFocusedAttentionBf16) and
+// step by step: both against the float32 reference, the fused one no further from it.
+TEST_P(FastPathPreset, FusedBf16AttentionKeepsTheTransformersAccuracy) {
+  if (!CpuHasAvx512Bf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  torch::manual_seed(5);
+  LoflatModel model(ModelConfig::Preset(GetParam()));
+  RandomiseFocusedAttention(*model, 4);
+  model->eval();
+  torch::NoGradGuard no_grad;
+  const auto fast = [&](bool fused) {
+    InferenceOptions options;
+    options.precision = Precision::kBFloat16;
+    options.fused_bf16_attention = fused;
+    return InferenceModel(*model, options);
+  };
+  const InferenceModel fused = fast(true), steps = fast(false);
+  const int64_t c = model->config().coarse_dim();
+  const torch::Tensor c0 = torch::randn({1, c, 10, 12}), c1 = torch::randn({1, c, 10, 12});
+  torch::Tensor m0 = torch::ones({1, 10, 12}, torch::kBool), m1 = m0.clone();
+  m0.slice(1, 7).fill_(false);
+  m1.slice(2, 9).fill_(false);
+  for (const bool masked : {false, true}) {
+    const torch::Tensor ma = masked ? m0 : torch::Tensor(), mb = masked ? m1 : torch::Tensor();
+    const CoarseTokens expected = model->TransformCoarse(c0, c1, ma, mb);
+    const CoarseTokens a = fused.TransformCoarse(c0, c1, ma, mb);
+    const CoarseTokens b = steps.TransformCoarse(c0, c1, ma, mb);
+    for (const auto& [x, y, e] : {std::tuple{a.f0, b.f0, expected.f0}, {a.f1, b.f1, expected.f1}}) {
+      const double fused_error = MaxRelError(x, e), steps_error = MaxRelError(y, e);
+      EXPECT_LT(fused_error, 1.5 * steps_error + 1e-3) << (masked ? "masked" : "unmasked");
+      EXPECT_LT(fused_error, 0.1);
+    }
+  }
+}
+
 TEST_P(FastPathPreset, WholePipelineGivesTheReferenceMatches) {
   torch::manual_seed(7);
   LoflatModel model(ModelConfig::Preset(GetParam()));

@@ -14,6 +14,7 @@
 #include "matcher/bf16_conversion.h"
 #include "matcher/cpu_features.h"
 #include "matcher/dual_softmax_kernel.h"
+#include "matcher/focused_feature_map.h"
 #include "matcher/kernel_multiversion.h"
 #include "matcher/linear_attention_kernel_avx512.h"
 
@@ -212,9 +213,11 @@ LOFLAT_INLINE void FocusedTokenBody(const T* __restrict x, const float* __restri
   for (int64_t j = 0; j < c; ++j) out[j] *= f;
 }
 
-// Feature maps read float32 or bf16 rows (a bf16 product's q and k slices) without a copy. (An
-// AVX-512 version of this map ran slower than GCC's vectorisation of it here: 5.0 vs 3.7 ms for
-// the loflat attention's q and k at 640x480.)
+}  // namespace
+
+// focused_feature_map.h: float32 or bf16 rows (a bf16 product's q and k slices) without a copy.
+// (An AVX-512 version of this map ran slower than GCC's vectorisation of it here: 5.0 vs 3.7 ms
+// for the loflat attention's q and k at 640x480.)
 LOFLAT_MULTIVERSION void FocusedToken(const float* x, const float* inv_scale, int64_t c,
                                       float kernel_eps, float p, float* out) {
   FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
@@ -223,6 +226,8 @@ LOFLAT_MULTIVERSION void FocusedToken(const uint16_t* x, const float* inv_scale,
                                       float kernel_eps, float p, float* out) {
   FocusedTokenBody(x, inv_scale, c, kernel_eps, p, out);
 }
+
+namespace {
 
 bool Avx512Kernels() {
 #if defined(__GNUC__) && defined(__x86_64__)

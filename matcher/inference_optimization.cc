@@ -314,7 +314,8 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
                                             const torch::Tensor& source,
                                             const torch::Tensor& x_mask,
                                             const torch::Tensor& source_mask, GridSize x_grid,
-                                            GridSize source_grid, bool self) const {
+                                            GridSize source_grid, bool self,
+                                            const torch::Tensor& out) const {
   const int64_t c = config_.d_model;
   torch::Tensor q, k, v, hx;
   if (self) {
@@ -333,14 +334,16 @@ torch::Tensor FastTransformer::LayerForward(const Layer& layer, const torch::Ten
   }
   const torch::Tensor attended = Attend(layer, q, k, v, x_mask, source_mask, x_grid, source_grid);
   const LayerOutputWeights& w = layer.out;
-  if (dtype_ == torch::kBFloat16) return FusedLayerOutput(attended, hx, x, w);
+  if (dtype_ == torch::kBFloat16) return FusedLayerOutput(attended, hx, x, w, out);
   // float32: the products' outputs feed the fused LayerNorms and the add + ReLU as they are.
   const torch::Tensor message = FusedLayerNorm(ProductInWeightType(attended, w.merge),
                                                w.norm1_weight, w.norm1_bias, w.norm1_eps, dtype_);
   torch::Tensor hidden = ProductInWeightType(message, w.mlp_m);
   AddReluInPlace(hidden, hx);
-  return FusedLayerNorm(ProductInWeightType(hidden, w.mlp2), w.norm2_weight, w.norm2_bias,
-                        w.norm2_eps, x.scalar_type(), /*residual=*/x);
+  const torch::Tensor y =
+      FusedLayerNorm(ProductInWeightType(hidden, w.mlp2), w.norm2_weight, w.norm2_bias, w.norm2_eps,
+                     x.scalar_type(), /*residual=*/x);
+  return out.defined() ? out.copy_(y) : y;
 }
 
 std::vector<WindowLayerWeights> FastTransformer::WindowLayers() const {
@@ -381,21 +384,35 @@ std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f
   const bool batch_self =
       grid0 == grid1 && f0.size(0) == f1.size(0) && mask0.defined() == mask1.defined();
   const torch::Tensor mask01 = batch_self && mask0.defined() ? torch::cat({mask0, mask1}) : mask0;
+  // Batched, the cross layers write both images' tokens into the halves of one tensor, which the
+  // next self layer takes whole (concatenating them cost about 1.2 ms a loflat pair).
+  torch::Tensor joined;
   for (size_t i = first; i < layers_.size(); ++i) {
     const Layer& layer = *layers_[i];
     if (config_.layers[i] == LayerType::kSelf) {
       if (batch_self) {
-        const torch::Tensor x = torch::cat({f0, f1});
+        const torch::Tensor x = joined.defined() ? joined : torch::cat({f0, f1});
         const torch::Tensor y = LayerForward(layer, x, x, mask01, mask01, grid0, grid0, true);
         f0 = y.narrow(0, 0, batch);
         f1 = y.narrow(0, batch, batch);
+        joined = torch::Tensor();
       } else {
         f0 = LayerForward(layer, f0, f0, mask0, mask0, grid0, grid0, true);
         f1 = LayerForward(layer, f1, f1, mask1, mask1, grid1, grid1, true);
       }
     } else {
-      f0 = LayerForward(layer, f0, f1, mask0, mask1, grid0, grid1, false);
-      f1 = LayerForward(layer, f1, f0, mask1, mask0, grid1, grid0, false);
+      torch::Tensor out0, out1;
+      if (batch_self) {
+        const bool same_type = f0.scalar_type() == f1.scalar_type();
+        joined = same_type ? torch::empty({2 * batch, f0.size(1), f0.size(2)}, f0.options())
+                           : torch::Tensor();
+        if (joined.defined()) {
+          out0 = joined.narrow(0, 0, batch);
+          out1 = joined.narrow(0, batch, batch);
+        }
+      }
+      f0 = LayerForward(layer, f0, f1, mask0, mask1, grid0, grid1, false, out0);
+      f1 = LayerForward(layer, f1, f0, mask1, mask0, grid1, grid0, false, out1);
     }
   }
   return {f0.contiguous(), f1.contiguous()};
@@ -448,6 +465,7 @@ InferenceModel::InferenceModel(LoflatModelImpl& model, const InferenceOptions& o
     }
   }
   const ModuleMap children = model.named_children();
+  position_rows_ = std::make_shared<const PositionEncodingRows>(config_.position_encoding);
   backbone_ =
       std::make_unique<FusedBackbone>(*FindModule(children, "backbone"), config_.backbone, dtype,
                                       options.channels_last, options.float32_fine_head);
@@ -486,10 +504,13 @@ BackboneFeatures InferenceModel::ExtractFeatures(const torch::Tensor& image) con
 }
 
 torch::Tensor InferenceModel::TokensOf(const torch::Tensor& coarse_map) const {
-  return AddPositionEncoding(coarse_map, config_.position_encoding)
-      .flatten(2)
-      .transpose(1, 2)
-      .contiguous();
+  // AddPositionEncoding's sum, computed in the token layout (a view of channels-last maps): one
+  // pass, with the grid's encoding built once.
+  const int64_t b = coarse_map.size(0), c = coarse_map.size(1);
+  const int64_t h = coarse_map.size(2), w = coarse_map.size(3);
+  const torch::Tensor pe = position_rows_->Get(static_cast<int>(c), static_cast<int>(h),
+                                               static_cast<int>(w), coarse_map.scalar_type());
+  return (coarse_map.permute({0, 2, 3, 1}).reshape({b, h * w, c}) + pe).contiguous();
 }
 
 torch::Tensor InferenceModel::ImageTokens(const torch::Tensor& coarse_map) const {

@@ -17,6 +17,7 @@
 #include "matcher/cpu_features.h"
 #include "matcher/fine_stage_kernel.h"
 #include "matcher/loflat_model.h"
+#include "matcher/position_encoding.h"
 
 namespace loflat {
 
@@ -114,7 +115,8 @@ class FastTransformer {
   torch::Tensor LayerForward(const Layer& layer, const torch::Tensor& x,
                              const torch::Tensor& source, const torch::Tensor& x_mask,
                              const torch::Tensor& source_mask, GridSize x_grid,
-                             GridSize source_grid, bool self) const;
+                             GridSize source_grid, bool self,
+                             const torch::Tensor& out = {}) const;  // see FusedLayerOutput
   torch::Tensor Attend(const Layer& layer, const torch::Tensor& q, const torch::Tensor& k,
                        const torch::Tensor& v, const torch::Tensor& q_mask,
                        const torch::Tensor& kv_mask, GridSize q_grid, GridSize kv_grid) const;
@@ -170,6 +172,7 @@ class InferenceModel {
   InferenceOptions options_;
   std::unique_ptr<FusedBackbone> backbone_;
   std::unique_ptr<FastTransformer> coarse_, fine_;
+  std::shared_ptr<const PositionEncodingRows> position_rows_;
   torch::Tensor down_w_, down_b_;            // fine_preprocess.down_proj, as a Product filter
   torch::Tensor merge_win_w_, merge_ctx_w_;  // merge_feat split into window / context halves
   torch::Tensor merge_b_;

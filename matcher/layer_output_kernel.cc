@@ -151,7 +151,8 @@ void LayerOutputBlock::RunRows(const uint16_t* a, int64_t lda, const Hx* hx, int
 }
 
 torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tensor& hx,
-                               const torch::Tensor& x, const LayerOutputWeights& w) {
+                               const torch::Tensor& x, const LayerOutputWeights& w,
+                               const torch::Tensor& out_in) {
   RECORD_FUNCTION("loflat::FusedLayerOutput", std::vector<c10::IValue>({x}));
   const LayerOutputBlock layer(w);
   const int64_t c = layer.channels(), hidden = layer.hidden();
@@ -167,7 +168,11 @@ torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tenso
       hx.sizes().slice(0, hx.dim() - 1) != x.sizes().slice(0, x.dim() - 1)) {
     Fail("attended, hx and x must have the same leading sizes");
   }
-  torch::Tensor out = torch::empty(x.sizes(), x.options());
+  if (out_in.defined() && (out_in.sizes() != x.sizes() || out_in.scalar_type() != torch::kFloat32 ||
+                           !out_in.is_contiguous())) {
+    Fail("out must be contiguous float32 of x's shape");
+  }
+  torch::Tensor out = out_in.defined() ? out_in : torch::empty(x.sizes(), x.options());
   const int64_t rows = x.numel() / c;
   if (rows == 0) return out;
 

@@ -68,8 +68,12 @@ class LayerOutputBlock {
 
 // attended [..., C] float32 or bf16, hx [..., H] bf16 and x [..., C] float32, all with the same
 // leading sizes, unit channel strides and rows at one stride (narrowed views included). Returns
-// contiguous float32 [..., C]. Throws std::invalid_argument for inconsistent shapes or dtypes.
+// contiguous float32 [..., C]: `out` where given (x's shape, contiguous float32, apart from the
+// inputs; e.g. one half of a buffer that joins two images' tokens for the next batched self
+// layer, which then needs no concatenation), else a new tensor. Throws std::invalid_argument for
+// inconsistent shapes or dtypes.
 torch::Tensor FusedLayerOutput(const torch::Tensor& attended, const torch::Tensor& hx,
-                               const torch::Tensor& x, const LayerOutputWeights& w);
+                               const torch::Tensor& x, const LayerOutputWeights& w,
+                               const torch::Tensor& out = {});
 
 }  // namespace loflat

@@ -113,6 +113,24 @@ TEST(FusedLayerOutputTest, UsesEveryStep) {
             1e-2);
 }
 
+// Into a given tensor (a half of a joined buffer): the same bits there, the other half untouched.
+TEST(FusedLayerOutputTest, WritesIntoAGivenTensor) {
+  torch::manual_seed(6);
+  const Layer l = RandomLayer(32, 64);
+  const torch::Tensor a = torch::randn({2, 50, 32}), x = torch::randn({2, 50, 32});
+  const torch::Tensor hx = torch::randn({2, 50, 64}).to(torch::kBFloat16);
+  const torch::Tensor joined = torch::full({4, 50, 32}, 7.0f);
+  const torch::Tensor half = joined.narrow(0, 2, 2);
+  const torch::Tensor got = FusedLayerOutput(a, hx, x, l.w, half);
+  EXPECT_EQ(got.data_ptr(), half.data_ptr());
+  EXPECT_TRUE(torch::equal(half, FusedLayerOutput(a, hx, x, l.w)));
+  EXPECT_TRUE(torch::equal(joined.narrow(0, 0, 2), torch::full({2, 50, 32}, 7.0f)));
+  EXPECT_THROW(FusedLayerOutput(a, hx, x, l.w, joined), std::invalid_argument);
+  EXPECT_THROW(FusedLayerOutput(a, hx, x, l.w, half.to(torch::kBFloat16)), std::invalid_argument);
+  EXPECT_THROW(FusedLayerOutput(a, hx, x, l.w, torch::empty({2, 32, 50}).transpose(1, 2)),
+               std::invalid_argument);
+}
+
 TEST(FusedLayerOutputTest, RejectsInconsistentInput) {
   const Layer l = RandomLayer(16, 32);
   const torch::Tensor a = torch::randn({10, 16}), x = torch::randn({10, 16});

@@ -37,4 +37,20 @@ torch::Tensor AddPositionEncoding(const torch::Tensor& features, PositionEncodin
   return features + pe.to(features.options()).unsqueeze(0);
 }
 
+torch::Tensor PositionEncodingRows::Get(int d_model, int height, int width,
+                                        torch::ScalarType dtype) const {
+  const auto key = std::make_tuple(d_model, height, width, dtype);
+  const std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = rows_.find(key);
+  if (it != rows_.end()) return it->second;
+  if (rows_.size() >= kMaxGrids) rows_.clear();
+  const torch::Tensor rows = SinePositionEncoding(d_model, height, width, variant_)
+                                 .to(dtype)
+                                 .view({1, d_model, height * width})
+                                 .transpose(1, 2)
+                                 .contiguous();
+  rows_.emplace(key, rows);
+  return rows;
+}
+
 }  // namespace loflat

@@ -3,6 +3,10 @@
 
 #include <torch/torch.h>
 
+#include <map>
+#include <mutex>
+#include <tuple>
+
 #include "matcher/model_config.h"
 
 namespace loflat {
@@ -17,5 +21,21 @@ torch::Tensor SinePositionEncoding(int d_model, int height, int width,
 
 // features [B, C, H, W] + encoding; the encoding is built in the features' dtype and device.
 torch::Tensor AddPositionEncoding(const torch::Tensor& features, PositionEncodingVariant variant);
+
+// The encodings of the grids met so far as token rows [1, H * W, d_model] in a given dtype
+// (rounded from float32 as AddPositionEncoding's), for the fast path, which adds one to every
+// image's coarse map: building it anew took about 0.4 ms a 640x480 image. Thread-safe; holds at
+// most kMaxGrids grids (then starts afresh).
+class PositionEncodingRows {
+ public:
+  explicit PositionEncodingRows(PositionEncodingVariant variant) : variant_(variant) {}
+  torch::Tensor Get(int d_model, int height, int width, torch::ScalarType dtype) const;
+
+ private:
+  static constexpr size_t kMaxGrids = 16;
+  PositionEncodingVariant variant_;
+  mutable std::mutex mutex_;
+  mutable std::map<std::tuple<int, int, int, torch::ScalarType>, torch::Tensor> rows_;
+};
 
 }  // namespace loflat

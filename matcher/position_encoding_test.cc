@@ -63,5 +63,19 @@ TEST(SinePositionEncoding, AddedToFeatures) {
       torch::allclose(out[1] - 1, SinePositionEncoding(8, 3, 5, PositionEncodingVariant::kFixed)));
 }
 
+TEST(PositionEncodingRows, TheEncodingAsTokenRowsBuiltOncePerGridAndDtype) {
+  const PositionEncodingRows cache(PositionEncodingVariant::kLegacy);
+  const torch::Tensor rows = cache.Get(8, 3, 5, torch::kFloat32);
+  ASSERT_EQ(rows.sizes(), (std::vector<int64_t>{1, 15, 8}));
+  const torch::Tensor pe = SinePositionEncoding(8, 3, 5, PositionEncodingVariant::kLegacy);
+  // Token 5 x + y holds the channels at (y, x).
+  EXPECT_TRUE(torch::equal(rows[0][5 * 2 + 3], pe.select(1, 2).select(1, 3)));
+  EXPECT_EQ(cache.Get(8, 3, 5, torch::kFloat32).data_ptr(), rows.data_ptr());  // the same rows
+  const torch::Tensor narrow = cache.Get(8, 3, 5, torch::kBFloat16);
+  EXPECT_TRUE(torch::equal(narrow, rows.to(torch::kBFloat16)));
+  EXPECT_EQ(cache.Get(8, 5, 3, torch::kFloat32).size(1), 15);
+  EXPECT_FALSE(torch::equal(cache.Get(8, 5, 3, torch::kFloat32), rows));
+}
+
 }  // namespace
 }  // namespace loflat

@@ -12,10 +12,11 @@ struct StageMacs {
   double coarse_matching = 0;     // similarity matrix
   double fine_per_match = 0;      // fine preprocessing + fine transformer + heatmap, per match
 
-  // Parts of the above that the bf16 fast path computes in float32 (so that a stage is set
+  // Parts of the above that the bf16 fast path may compute in float32 (so that a stage is set
   // against the peaks of the kinds of work it does): the backbone's stem and its 1/2-resolution
   // FPN head (layer1_outconv, layer1_outconv2), the transformers' attention sums (k^T v and
-  // q (K V), all heads) and the depth-wise convolutions of focused attention.
+  // q (K V), all heads; the coarse ones are bf16 dot products where FusedFocusedAttentionBf16
+  // runs) and the depth-wise convolutions of focused attention.
   double backbone_stem = 0, backbone_fine_head = 0;
   double coarse_attention = 0, coarse_dwconv = 0;
   double fine_attention_per_match = 0;

@@ -24,6 +24,7 @@
 #include "common/command_line.h"
 #include "matcher/cpu_allocator.h"
 #include "matcher/flops.h"
+#include "matcher/focused_attention_kernel.h"
 #include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
 #include "matcher/matrix_product.h"
@@ -185,6 +186,8 @@ struct PathResult {
   torch::ScalarType backbone_dtype = torch::kFloat32, transformer_dtype = torch::kFloat32,
                     matching_dtype = torch::kFloat32, fine_dtype = torch::kFloat32;
   bool float32_fine_head = false;  // the bf16 path's backbone head stayed float32
+  // The coarse attention sums: bf16 dot products in FusedFocusedAttentionBf16, else float32.
+  torch::ScalarType coarse_attention_dtype = torch::kFloat32;
   StageResult backbone, transformer, matching, fine;
   // Fast path: the part of `transformer` that depends on one image only (its leading self
   // layers, InferenceModel::ImageTokens), computed once per image in SfM; both images.
@@ -216,6 +219,14 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
     result.backbone_dtype = torch::kBFloat16;  // but the stem, and the fine head if so set
     result.float32_fine_head = options.float32_fine_head;
     if (options.bf16_coarse_transformer) result.transformer_dtype = torch::kBFloat16;
+    // The fused kernel's conditions (FastTransformer::Attend; both images here have one grid).
+    const TransformerConfig& coarse = config.coarse;
+    const torch::Tensor rows = torch::zeros({1, 1, coarse.d_model}, torch::kBFloat16);
+    if (options.bf16_coarse_transformer && options.fused_bf16_attention &&
+        coarse.attention == AttentionType::kFocused &&
+        FocusedAttentionBf16Applies(rows, rows, rows, coarse.nhead)) {
+      result.coarse_attention_dtype = torch::kBFloat16;
+    }
     if (options.bf16_fine_stage) result.fine_dtype = torch::kBFloat16;
     if (options.bf16_matching) result.matching_dtype = torch::kBFloat16;
   }
@@ -307,7 +318,7 @@ void PrintRow(const std::string& stage, const std::string& path, const StageResu
   std::string others;
   for (const Part& p : parts) {
     peak_ms += 2.0 * p.macs / (p.peak * 1e6);
-    if (&p != &parts.front() && p.macs > 0) {
+    if (&p != &parts.front() && p.macs > 0 && p.kind != parts.front().kind) {
       char text[96];
       std::snprintf(text, sizeof text, ", %s for %.2f GMAC", p.kind.c_str(), p.macs / 1e9);
       others += text;
@@ -347,7 +358,7 @@ void PrintResults(const std::vector<PathResult>& results, const Peaks& peaks, co
     const double coarse_dw = bf16_coarse ? macs.coarse_dwconv : 0;
     PrintRow("coarse transformer", r.path, r.transformer,
              {kind(r.transformer_dtype, false, macs.coarse_transformer - coarse_att - coarse_dw),
-              kind(f32, false, coarse_att), kind(f32, true, coarse_dw)});
+              kind(r.coarse_attention_dtype, false, coarse_att), kind(f32, true, coarse_dw)});
     PrintRow("coarse matching", r.path, r.matching,
              {kind(r.matching_dtype, false, macs.coarse_matching)});
     const double fine_att =

@@ -189,9 +189,13 @@ cv::Mat DrawTopView(const std::vector<SceneCamera>& gt, const ColmapModel& model
   };
   const double stroke = 0.06 * extent;
 
+  // Points beyond the bounds (outside the 5-95% bulk) may map off the picture: only those on the
+  // plot below the header are drawn (a rectangle of the picture's full height from the header
+  // down reached past its bottom, and wrote outside the image for far points).
+  const cv::Rect plot_area(0, header, size.width, size.height - header);
   for (const Eigen::Vector3d& p : points) {
     const cv::Point q = to_pixel(p);
-    if (q.inside(cv::Rect({0, header}, size))) image.at<cv::Vec3b>(q) = cv::Vec3b(150, 150, 150);
+    if (q.inside(plot_area)) image.at<cv::Vec3b>(q) = cv::Vec3b(150, 150, 150);
   }
   for (size_t i = 0; i < gt.size(); ++i) {
     if (has_est[i]) cv::line(image, to_pixel(gt_centres[i]), to_pixel(est_centres[i]), kGrey, 1);

@@ -10,8 +10,8 @@
 // bf16, the product's rows). The depth-wise branch is computed per block of queries while their
 // neighbourhood of v is in cache and added as the output is stored. Separately (the float32 sums
 // of FusedFocusedLinearAttention, v widened to float32 for them, oneDNN's depth-wise convolution
-// and the add) these were about a fifth of the loflat coarse transformer's time at 640x480: a
-// self layer's (2 x 4800 tokens, 2 threads) took 3.8-4.0 ms that way and 1.8 ms here.
+// and the add) these were about a fifth of the loflat coarse transformer's time at 640x480 (a
+// pair's: 25.0 + 14.5 + 2.1 ms and v's widening, against 17.3 ms here; loflat_bench --profile).
 #pragma once
 
 #include <torch/torch.h>

@@ -215,8 +215,14 @@ struct FastTransformer::Layer {
 
 FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfig& config,
                                  torch::ScalarType dtype, bool fused_bf16_attention)
-    : config_(config), dtype_(dtype), fused_bf16_attention_(fused_bf16_attention) {
+    : config_(config), dtype_(dtype) {
   torch::NoGradGuard no_grad;
+  // FusedFocusedAttentionBf16 takes the bf16 products' rows of 32-wide heads on CPUs with
+  // AVX512-BF16: decided once, for Attend and for those who report the arithmetic (loflat_bench).
+  const torch::Tensor rows = torch::zeros({1, 1, config.d_model}, torch::kBFloat16);
+  fused_bf16_attention_ = fused_bf16_attention && dtype == torch::kBFloat16 &&
+                          config.attention == AttentionType::kFocused &&
+                          FocusedAttentionBf16Applies(rows, rows, rows, config.nhead);
   const ModuleMap modules = transformer.named_modules();
   const int64_t c = config.d_model;
   for (size_t i = 0; i < config.layers.size(); ++i) {
@@ -275,7 +281,7 @@ torch::Tensor FastTransformer::Attend(const Layer& layer, const torch::Tensor& q
   }
   const FocusedFeatureMap map{layer.kernel_scale, config_.focusing_factor,
                               FocusedLinearAttentionImpl::kKernelEps};
-  if (focused && fused_bf16_attention_ && q_grid == kv_grid &&
+  if (fused_bf16_attention_ && q_grid == kv_grid &&
       FocusedAttentionBf16Applies(q_in, k_in, v_in, h)) {
     // In bf16 for the bf16 merge product, which would round it anyway.
     return FusedFocusedAttentionBf16(q_in, k_in, v_in, h, map, q_mask, kv_mask, scales,
@@ -401,18 +407,12 @@ std::pair<torch::Tensor, torch::Tensor> FastTransformer::Forward(torch::Tensor f
         f1 = LayerForward(layer, f1, f1, mask1, mask1, grid1, grid1, true);
       }
     } else {
-      torch::Tensor out0, out1;
-      if (batch_self) {
-        const bool same_type = f0.scalar_type() == f1.scalar_type();
-        joined = same_type ? torch::empty({2 * batch, f0.size(1), f0.size(2)}, f0.options())
-                           : torch::Tensor();
-        if (joined.defined()) {
-          out0 = joined.narrow(0, 0, batch);
-          out1 = joined.narrow(0, batch, batch);
-        }
-      }
-      f0 = LayerForward(layer, f0, f1, mask0, mask1, grid0, grid1, false, out0);
-      f1 = LayerForward(layer, f1, f0, mask1, mask0, grid1, grid0, false, out1);
+      if (batch_self) joined = torch::empty({2 * batch, f0.size(1), f0.size(2)}, f0.options());
+      const auto half = [&](int64_t k) {
+        return batch_self ? joined.narrow(0, k * batch, batch) : torch::Tensor();
+      };
+      f0 = LayerForward(layer, f0, f1, mask0, mask1, grid0, grid1, false, half(0));
+      f1 = LayerForward(layer, f1, f0, mask1, mask0, grid1, grid0, false, half(1));
     }
   }
   return {f0.contiguous(), f1.contiguous()};

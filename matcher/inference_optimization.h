@@ -95,7 +95,7 @@ class FusedBackbone {
 // The coarse or fine FeatureTransformer with fused products; tokens stay float32.
 class FastTransformer {
  public:
-  // fused_bf16_attention: InferenceOptions::fused_bf16_attention.
+  // fused_bf16_attention: InferenceOptions::fused_bf16_attention (applied where it can run).
   FastTransformer(torch::nn::Module& transformer, const TransformerConfig& config,
                   torch::ScalarType dtype, bool fused_bf16_attention = true);
   // From layer `first` on: the layers before it have already been applied to f0 and f1.
@@ -105,6 +105,9 @@ class FastTransformer {
                                                   size_t first = 0) const;
   // The self layers before the first cross layer: they see one image only.
   size_t LeadingSelfLayers() const;
+  // Whether the focused attention runs as FusedFocusedAttentionBf16 (bf16 sums) where the query
+  // and key grids agree.
+  bool FusedBf16Attention() const { return fused_bf16_attention_; }
   // x [B, N, C], unmasked tokens of one image each, through the leading self layers.
   torch::Tensor ForwardLeadingSelf(torch::Tensor x, GridSize grid) const;
   // The layers' product filters for FusedFineStage (bf16 transformers only).
@@ -133,6 +136,8 @@ class InferenceModel {
   InferenceModel(LoflatModelImpl& model, const InferenceOptions& options = {});
 
   Precision precision() const { return precision_; }
+  // The coarse transformer's FastTransformer::FusedBf16Attention.
+  bool coarse_attention_in_bf16() const { return coarse_->FusedBf16Attention(); }
   const ModelConfig& config() const { return config_; }
 
   // As LoflatModelImpl's functions of the same names (no autograd).

@@ -24,7 +24,6 @@
 #include "common/command_line.h"
 #include "matcher/cpu_allocator.h"
 #include "matcher/flops.h"
-#include "matcher/focused_attention_kernel.h"
 #include "matcher/inference_optimization.h"
 #include "matcher/loflat_model.h"
 #include "matcher/matrix_product.h"
@@ -219,14 +218,8 @@ PathResult TimePath(const std::string& path, LoflatModel& model, const Inference
     result.backbone_dtype = torch::kBFloat16;  // but the stem, and the fine head if so set
     result.float32_fine_head = options.float32_fine_head;
     if (options.bf16_coarse_transformer) result.transformer_dtype = torch::kBFloat16;
-    // The fused kernel's conditions (FastTransformer::Attend; both images here have one grid).
-    const TransformerConfig& coarse = config.coarse;
-    const torch::Tensor rows = torch::zeros({1, 1, coarse.d_model}, torch::kBFloat16);
-    if (options.bf16_coarse_transformer && options.fused_bf16_attention &&
-        coarse.attention == AttentionType::kFocused &&
-        FocusedAttentionBf16Applies(rows, rows, rows, coarse.nhead)) {
-      result.coarse_attention_dtype = torch::kBFloat16;
-    }
+    // Both images here have one grid, where the fused kernel runs.
+    if (fast->coarse_attention_in_bf16()) result.coarse_attention_dtype = torch::kBFloat16;
     if (options.bf16_fine_stage) result.fine_dtype = torch::kBFloat16;
     if (options.bf16_matching) result.matching_dtype = torch::kBFloat16;
   }

@@ -18,16 +18,19 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-// The similarity of f0 [L, C] and f1 [S, C] in row slabs [begin, end), each computed by the
-// thread that reduces it, into that thread's buffer: one GemmNT(Bf16) per slab. bf16 rounds the
-// features first (the products accumulate in float32).
+// scale <f0, f1> of f0 [L, C] and f1 [S, C] in row slabs [begin, end), each computed by the
+// thread that reduces it, into that thread's buffer: one GemmNT(Bf16) per slab, the scale
+// applied to its float32 sums. bf16 rounds the features first unless they come in bf16 (the
+// products accumulate in float32); the transformer's bf16 tokens go in as they are (widening,
+// scaling and rounding them again took 1.3 of the stage's 22 ms).
 class SimilaritySlabs {
  public:
-  SimilaritySlabs(const torch::Tensor& f0, const torch::Tensor& f1,
+  SimilaritySlabs(const torch::Tensor& f0, const torch::Tensor& f1, float scale,
                   const StreamedMatchingOptions& options)
       : bf16_(options.bf16_similarity),
-        f0_(f0.to(bf16_ ? torch::kBFloat16 : torch::kFloat32).contiguous()),
-        f1_(f1.to(bf16_ ? torch::kBFloat16 : torch::kFloat32).contiguous()),
+        scale_(scale),
+        f0_(Features(f0)),
+        f1_(Features(f1)),
         rows_(f0.size(0)),
         cols_(f1.size(0)) {
     // Slab count a multiple of the threads, so that they all get the same work.
@@ -55,19 +58,24 @@ class SimilaritySlabs {
   }
 
  private:
+  torch::Tensor Features(const torch::Tensor& f) const {
+    return (bf16_ ? ToBFloat16(f) : ToFloat32(f)).contiguous();
+  }
+
   void Compute(int64_t begin, int64_t end, float* out) const {
     const int64_t channels = f0_.size(1);
     if (bf16_) {
       const auto* a = static_cast<const uint16_t*>(f0_.data_ptr());
       GemmNTBf16(a + begin * channels, static_cast<const uint16_t*>(f1_.data_ptr()), end - begin,
-                 cols_, channels, out);
+                 cols_, channels, out, 0, scale_);
     } else {
       GemmNT(f0_.data_ptr<float>() + begin * channels, f1_.data_ptr<float>(), end - begin, cols_,
-             channels, out);
+             channels, out, scale_);
     }
   }
 
   bool bf16_;
+  float scale_;
   torch::Tensor f0_, f1_;
   int64_t rows_, cols_, slab_rows_ = 1;
 };
@@ -110,10 +118,9 @@ DualLse LogSumExps(const SimilaritySlabs& sims, const float* log_floor,
   };
   float* row_lse = lse.rows.data_ptr<float>();
   sims.ForEach([&](int64_t t, int64_t begin, int64_t end, const float* sim) {
+    const CandidateSink sink{log_floor ? *log_floor : 0.0f, begin, &candidates[t]};
     AccumulateDualLse(sim, end - begin, cols, row_lse + begin, state(t),
-                      scratch[t].data_ptr<float>());
-    if (log_floor)
-      RowCandidates(sim, end - begin, cols, row_lse + begin, *log_floor, begin, candidates[t]);
+                      scratch[t].data_ptr<float>(), log_floor ? &sink : nullptr);
   });
   for (int64_t t = 1; t < threads; ++t) MergeColumnLse(state(t), cols, state(0));
   FinishColumnLse(state(0), cols, lse.cols.data_ptr<float>());
@@ -203,7 +210,9 @@ void MatchElement(const Compacted& c0, const Compacted& c1, const torch::Tensor&
                   const StreamedMatchingOptions& options, std::vector<int64_t>& i_out,
                   std::vector<int64_t>& j_out, std::vector<float>& conf_out) {
   if (c0.f.size(0) == 0 || c1.f.size(0) == 0) return;
-  const SimilaritySlabs sims(c0.f, c1.f, options);
+  const float scale =
+      static_cast<float>(1.0 / (static_cast<double>(c0.f.size(1)) * config.temperature));
+  const SimilaritySlabs sims(c0.f, c1.f, scale, options);
   // Candidates need row softmax > threshold; the margin covers the float rounding of P's factors.
   const bool use_candidates = config.threshold >= kMinCandidateThreshold;
   const float log_floor = static_cast<float>(std::log(config.threshold)) - 1e-3f;
@@ -233,13 +242,10 @@ CoarseMatches StreamedCoarseMatches(const torch::Tensor& f0_in, const torch::Ten
   }
   const bool masked = mask0.defined() && mask1.defined();
   const int64_t batch = f0_in.size(0);
-  const double scale = 1.0 / (static_cast<double>(f0_in.size(2)) * config.temperature);
-  const torch::Tensor f0 = (ToFloat32(f0_in) * scale).contiguous();
-  const torch::Tensor f1 = ToFloat32(f1_in).contiguous();
   torch::Tensor allowed0 =
-      masked ? mask0.to(torch::kBool) : torch::ones({batch, f0.size(1)}, torch::kBool);
+      masked ? mask0.to(torch::kBool) : torch::ones({batch, f0_in.size(1)}, torch::kBool);
   torch::Tensor allowed1 =
-      masked ? mask1.to(torch::kBool) : torch::ones({batch, f1.size(1)}, torch::kBool);
+      masked ? mask1.to(torch::kBool) : torch::ones({batch, f1_in.size(1)}, torch::kBool);
   if (config.border_rm > 0) {
     allowed0 = allowed0 &
                BorderAllowedCells(masked ? mask0 : torch::Tensor(), grid0, batch, config.border_rm);
@@ -252,8 +258,8 @@ CoarseMatches StreamedCoarseMatches(const torch::Tensor& f0_in, const torch::Ten
   std::vector<int64_t> b_ids, i_ids, j_ids;
   std::vector<float> mconf;
   for (int64_t b = 0; b < batch; ++b) {
-    const Compacted c0 = Compact(f0[b], masked ? mask0[b].to(torch::kBool) : torch::Tensor());
-    const Compacted c1 = Compact(f1[b], masked ? mask1[b].to(torch::kBool) : torch::Tensor());
+    const Compacted c0 = Compact(f0_in[b], masked ? mask0[b].to(torch::kBool) : torch::Tensor());
+    const Compacted c1 = Compact(f1_in[b], masked ? mask1[b].to(torch::kBool) : torch::Tensor());
     MatchElement(c0, c1, allowed0[b], allowed1[b], config, options, i_ids, j_ids, mconf);
     b_ids.resize(i_ids.size(), b);
   }

@@ -56,9 +56,18 @@ LOFLAT_INLINE float LaneMax(const float* __restrict x, int64_t n) {
   return *std::max_element(lanes, lanes + kLanes);
 }
 
+void AppendCandidates(const float* s, int64_t cols, float lse, int64_t row,
+                      const CandidateSink& sink) {
+  const float floor = lse + sink.log_floor;
+  for (int64_t j = 0; j < cols; ++j) {
+    if (s[j] > floor) sink.out->push_back({sink.first_row + row, j, s[j]});
+  }
+}
+
 LOFLAT_MULTIVERSION void PortableAccumulateDualLse(const float* sim, int64_t rows, int64_t cols,
                                                    float* row_lse, ColumnLseState columns,
-                                                   float* scratch) {
+                                                   float* scratch,
+                                                   const CandidateSink* candidates) {
   float* __restrict col_max = columns.max;
   float* __restrict col_sum = columns.sum;
   float* __restrict step_max = scratch;
@@ -84,20 +93,10 @@ LOFLAT_MULTIVERSION void PortableAccumulateDualLse(const float* sim, int64_t row
       for (int64_t j = 0; j < cols; ++j) buf[j] = s[j] - m;
       ExpBody(buf, cols);
       row_lse[r] = m + std::log(LaneSum(buf, cols));
+      if (candidates) AppendCandidates(s, cols, row_lse[r], r, *candidates);
       for (int64_t j = 0; j < cols; ++j) buf[j] = s[j] - col_max[j];
       ExpBody(buf, cols);
       for (int64_t j = 0; j < cols; ++j) col_sum[j] += buf[j];
-    }
-  }
-}
-
-void PortableRowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
-                           float log_floor, int64_t first_row, std::vector<SimCandidate>& out) {
-  for (int64_t r = 0; r < rows; ++r) {
-    const float* s = sim + r * cols;
-    const float floor = row_lse[r] + log_floor;
-    for (int64_t j = 0; j < cols; ++j) {
-      if (s[j] > floor) out.push_back({first_row + r, j, s[j]});
     }
   }
 }
@@ -109,23 +108,13 @@ LOFLAT_MULTIVERSION void ExpInPlace(float* x, int64_t n) {
 }
 
 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
-                       ColumnLseState columns, float* scratch) {
+                       ColumnLseState columns, float* scratch, const CandidateSink* candidates) {
 #if defined(__GNUC__) && defined(__x86_64__)
   if (ActiveKernelIsa() == KernelIsa::kAvx512) {
-    return avx512::AccumulateDualLse(sim, rows, cols, row_lse, columns, scratch);
+    return avx512::AccumulateDualLse(sim, rows, cols, row_lse, columns, scratch, candidates);
   }
 #endif
-  PortableAccumulateDualLse(sim, rows, cols, row_lse, columns, scratch);
-}
-
-void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
-                   float log_floor, int64_t first_row, std::vector<SimCandidate>& out) {
-#if defined(__GNUC__) && defined(__x86_64__)
-  if (ActiveKernelIsa() == KernelIsa::kAvx512) {
-    return avx512::RowCandidates(sim, rows, cols, row_lse, log_floor, first_row, out);
-  }
-#endif
-  PortableRowCandidates(sim, rows, cols, row_lse, log_floor, first_row, out);
+  PortableAccumulateDualLse(sim, rows, cols, row_lse, columns, scratch, candidates);
 }
 
 void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into) {

@@ -24,21 +24,27 @@ struct ColumnLseState {
   float* sum;
 };
 
-// Adds the block to the column state and writes each row's log-sum-exp to row_lse. scratch holds
-// 2 * cols floats.
-void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
-                       ColumnLseState columns, float* scratch);
-
 // An entry of the similarity, by row and column of the whole matrix.
 struct SimCandidate {
   int64_t row, col;
   float sim;
 };
 
-// Appends the entries with sim > row_lse_i + log_floor, in row-major order, rows numbered from
-// first_row: the entries whose row softmax exceeds e^log_floor.
-void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
-                   float log_floor, int64_t first_row, std::vector<SimCandidate>& out);
+// Where AccumulateDualLse puts the entries with sim > row_lse_i + log_floor (row softmax above
+// e^log_floor), in row-major order, rows numbered from first_row.
+struct CandidateSink {
+  float log_floor;
+  int64_t first_row;
+  std::vector<SimCandidate>* out;  // appended to
+};
+
+// Adds the block to the column state and writes each row's log-sum-exp to row_lse; with
+// `candidates`, also appends each row's candidates as soon as its log-sum-exp is known, while
+// the row is still in L1 (a separate pass over a slab read it back from L3: 1.3 of 5 ms).
+// scratch holds 2 * cols floats.
+void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
+                       ColumnLseState columns, float* scratch,
+                       const CandidateSink* candidates = nullptr);
 
 // into = into + from (as log-sum-exps), column by column.
 void MergeColumnLse(ColumnLseState from, int64_t cols, ColumnLseState into);

@@ -24,8 +24,24 @@ constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 // most e^(m_r - M_j) < e^-47 of a column's sum. z holds cols floats.
 constexpr float kSharedExpRange = 40.0f;
 
-LOFLAT_AVX512 void SharedExpStep(const float* sim, int64_t rows, int64_t cols, const float* row_max,
-                                 float top, float* row_lse, ColumnLseState columns, float* z) {
+// Appends row r's entries above its log-sum-exp + sink.log_floor (CandidateSink).
+LOFLAT_AVX512_INLINE void AppendCandidates(const float* s, int64_t cols, float lse, int64_t row,
+                                           const CandidateSink& sink) {
+  const __m512 floor = _mm512_set1_ps(lse + sink.log_floor);
+  for (int64_t j = 0; j < cols; j += kLanes) {
+    const __mmask16 in = Lanes(j, cols);
+    unsigned above = _mm512_mask_cmp_ps_mask(in, Load(s + j, in), floor, _CMP_GT_OQ);
+    while (above != 0) {
+      const int64_t col = j + __builtin_ctz(above);
+      sink.out->push_back({sink.first_row + row, col, s[col]});
+      above &= above - 1;
+    }
+  }
+}
+
+LOFLAT_AVX512 void SharedExpStep(const float* sim, int64_t first, int64_t rows, int64_t cols,
+                                 const float* row_max, float top, float* row_lse,
+                                 ColumnLseState columns, float* z, const CandidateSink* sink) {
   std::fill(z, z + cols, 0.0f);
   for (int64_t r = 0; r < rows; ++r) {
     const float* s = sim + r * cols;
@@ -39,6 +55,7 @@ LOFLAT_AVX512 void SharedExpStep(const float* sim, int64_t rows, int64_t cols, c
       Store(z + j, in, _mm512_fmadd_ps(e, weight, Load(z + j, in)));
     }
     row_lse[r] = row_max[r] + std::log(_mm512_reduce_add_ps(row_sum));
+    if (sink) AppendCandidates(s, cols, row_lse[r], first + r, *sink);
   }
   const __m512 t = _mm512_set1_ps(top);
   for (int64_t j = 0; j < cols; j += kLanes) {
@@ -51,7 +68,8 @@ LOFLAT_AVX512 void SharedExpStep(const float* sim, int64_t rows, int64_t cols, c
 }  // namespace
 
 LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
-                                     ColumnLseState columns, float* scratch) {
+                                     ColumnLseState columns, float* scratch,
+                                     const CandidateSink* candidates) {
   float* col_max = columns.max;
   float* col_sum = columns.sum;
   float* step_max = scratch;
@@ -85,8 +103,8 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
     }
     const float top = *std::max_element(row_max, row_max + (r1 - r0));
     if (top - _mm512_reduce_min_ps(lowest) <= kSharedExpRange) {
-      SharedExpStep(sim + r0 * cols, r1 - r0, cols, row_max, top, row_lse + r0, columns,
-                    scratch + cols);
+      SharedExpStep(sim + r0 * cols, r0, r1 - r0, cols, row_max, top, row_lse + r0, columns,
+                    scratch + cols, candidates);
       continue;
     }
     for (int64_t r = r0; r < r1; ++r) {
@@ -101,24 +119,7 @@ LOFLAT_AVX512 void AccumulateDualLse(const float* sim, int64_t rows, int64_t col
         Store(col_sum + j, in, _mm512_add_ps(Load(col_sum + j, in), c));
       }
       row_lse[r] = row_max[r - r0] + std::log(_mm512_reduce_add_ps(row_sum));
-    }
-  }
-}
-
-LOFLAT_AVX512 void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
-                                 float log_floor, int64_t first_row,
-                                 std::vector<SimCandidate>& out) {
-  for (int64_t r = 0; r < rows; ++r) {
-    const float* s = sim + r * cols;
-    const __m512 floor = _mm512_set1_ps(row_lse[r] + log_floor);
-    for (int64_t j = 0; j < cols; j += kLanes) {
-      const __mmask16 in = Lanes(j, cols);
-      unsigned above = _mm512_mask_cmp_ps_mask(in, Load(s + j, in), floor, _CMP_GT_OQ);
-      while (above != 0) {
-        const int64_t col = j + __builtin_ctz(above);
-        out.push_back({first_row + r, col, s[col]});
-        above &= above - 1;
-      }
+      if (candidates) AppendCandidates(s, cols, row_lse[r], r, *candidates);
     }
   }
 }

@@ -1,4 +1,4 @@
-// AVX-512 variants of dual_softmax_kernel.h's exponential passes, with the same contracts; the
+// AVX-512 variants of dual_softmax_kernel.h's exponential pass, with the same contracts; the
 // dispatch there calls them only where CpuHasAvx512().
 #pragma once
 
@@ -10,9 +10,6 @@
 namespace loflat::avx512 {
 
 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
-                       ColumnLseState columns, float* scratch);
-
-void RowCandidates(const float* sim, int64_t rows, int64_t cols, const float* row_lse,
-                   float log_floor, int64_t first_row, std::vector<SimCandidate>& out);
+                       ColumnLseState columns, float* scratch, const CandidateSink* candidates);
 
 }  // namespace loflat::avx512

@@ -86,26 +86,33 @@ TEST_P(DualSoftmaxLse, RowAndColumnLogSumExpsAcrossSplitsAndSteps) {
 
 INSTANTIATE_TEST_SUITE_P(Spreads, DualSoftmaxLse, ::testing::Values(12.0, 7.0, 3.0));
 
-TEST(DualSoftmaxKernel, RowCandidatesAreTheEntriesAboveTheRowFloor) {
-  const Sim s = RandomSim(19, 53, 21);  // 53 columns: three whole lanes and a tail
-  std::vector<float> row_lse, col_lse;
-  RunLse(s, 9, row_lse, col_lse);
+TEST(DualSoftmaxKernel, CandidatesAreTheEntriesAboveTheRowFloor) {
+  // 53 columns: three whole lanes and a tail; 40 rows: steps of 16 and a short one. Spread 12
+  // takes both of the AVX-512 pass's branches.
+  const Sim s = RandomSim(40, 53, 21);
   const float log_floor = std::log(0.02f);
-  std::vector<SimCandidate> expected;
   const float* sim = s.values.data_ptr<float>();
-  for (int64_t i = 0; i < s.rows; ++i) {
-    for (int64_t j = 0; j < s.cols; ++j) {
-      const float v = sim[i * s.cols + j];
-      if (v > row_lse[i] + log_floor) expected.push_back({100 + i, j, v});
-    }
-  }
-  ASSERT_GT(expected.size(), 10u);
-  ASSERT_LT(expected.size(), static_cast<size_t>(s.rows) * 50);  // at most 1 / 0.02 per row
   for (const KernelIsa isa : AvailableKernelIsas()) {
     const ScopedKernelIsa scoped(isa);
+    // Rows in two calls, as two slabs of one thread: the column state carries over.
+    std::vector<float> max(s.cols, kNegInf), sum(s.cols, 0.0f), scratch(2 * s.cols);
+    std::vector<float> lse(s.rows);
     std::vector<SimCandidate> found = {{-1, -1, 0.0f}};  // appended to, not replaced
-    RowCandidates(sim, 7, s.cols, row_lse.data(), log_floor, 100, found);
-    RowCandidates(sim + 7 * s.cols, s.rows - 7, s.cols, row_lse.data() + 7, log_floor, 107, found);
+    const CandidateSink first{log_floor, 100, &found}, second{log_floor, 107, &found};
+    AccumulateDualLse(sim, 7, s.cols, lse.data(), {max.data(), sum.data()}, scratch.data(),
+                      &first);
+    AccumulateDualLse(sim + 7 * s.cols, s.rows - 7, s.cols, lse.data() + 7,
+                      {max.data(), sum.data()}, scratch.data(), &second);
+    // Expected from the row log-sum-exps of this run (RowAndColumnLogSumExps checks those).
+    std::vector<SimCandidate> expected;
+    for (int64_t i = 0; i < s.rows; ++i) {
+      for (int64_t j = 0; j < s.cols; ++j) {
+        const float v = sim[i * s.cols + j];
+        if (v > lse[i] + log_floor) expected.push_back({100 + i, j, v});
+      }
+    }
+    ASSERT_GT(expected.size(), 20u);
+    ASSERT_LT(expected.size(), static_cast<size_t>(s.rows) * 50);  // at most 1 / 0.02 per row
     ASSERT_EQ(found.size(), expected.size() + 1) << ToString(isa);
     for (size_t k = 0; k < expected.size(); ++k) {
       EXPECT_EQ(found[k + 1].row, expected[k].row);

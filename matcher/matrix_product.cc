@@ -62,14 +62,16 @@ void CheckGemm(int status, const char* name) {
 
 }  // namespace
 
-void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c) {
-  CheckGemm(dnnl_sgemm('N', 'T', m, n, k, 1.0f, a, k, b, k, 0.0f, c, n), "sgemm");
+void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c,
+            float alpha) {
+  CheckGemm(dnnl_sgemm('N', 'T', m, n, k, alpha, a, k, b, k, 0.0f, c, n), "sgemm");
 }
 
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
-                int64_t lda) {
-  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, 1.0f, a, lda > 0 ? lda : k, b, k, 0.0f, c, n),
-            "gemm_bf16bf16f32");
+                int64_t lda, float alpha) {
+  CheckGemm(
+      dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, alpha, a, lda > 0 ? lda : k, b, k, 0.0f, c, n),
+      "gemm_bf16bf16f32");
 }
 
 int64_t BalancedBlockRows(int64_t rows, int64_t most) {

@@ -26,11 +26,13 @@ torch::Tensor ProductInWeightType(const torch::Tensor& x, const torch::Tensor& w
 // similarities by up to 0.4% of the largest; 7.9 vs 15.6 ms for the float32 product at 4800 x
 // 4800 x 128, 2 threads). oneDNN is the libdnnl LibTorch links. Inside a parallel region they run
 // on the calling thread, so that each thread can compute its own row blocks (the streamed
-// matching). Throw std::runtime_error if oneDNN fails.
-void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c);
+// matching). c = alpha a b^T where alpha is given (a scale applied to the float32 sums, so that
+// bf16 inputs need not be rescaled and rounded again). Throw std::runtime_error if oneDNN fails.
+void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, float* c,
+            float alpha = 1.0f);
 // GemmNTBf16's a may have a row stride lda >= k (0: k).
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
-                int64_t lda = 0);
+                int64_t lda = 0, float alpha = 1.0f);
 
 // Rows per block of the per-thread blocked products (ProductBf16Rows, the fused layer output):
 // of 64, 128 and 256 (and 128-512 by result width), 256 ran the transformers' products fastest

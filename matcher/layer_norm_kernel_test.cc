@@ -38,7 +38,9 @@ TEST(FusedLayerNormTest, Float32RowsMatchTheReference) {
     const ScopedKernelIsa scoped(isa);
     SCOPED_TRACE(ToString(isa));
     torch::manual_seed(1);
-    for (const int64_t c : {128, 64, 37}) {  // a multiple of the lanes, and a ragged width
+    // The widths the AVX-512 variant keeps in registers (two rows at a time for 128: 123 rows
+    // leave one alone), another multiple of the lanes, and a ragged width.
+    for (const int64_t c : {256, 128, 64, 37}) {
       const torch::Tensor x = torch::randn({3, 41, c}) * 3 + 1;
       const Params p = RandomParams(c);
       const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
@@ -56,10 +58,12 @@ TEST(FusedLayerNormTest, LargeOffsetsDoNotCancel) {
     SCOPED_TRACE(ToString(isa));
     // Mean 1000, spread 1e-2: E[x^2] - mean^2 would lose every digit in float32.
     torch::manual_seed(2);
-    const torch::Tensor x = torch::randn({20, 64}) * 1e-2 + 1000;
-    const Params p = RandomParams(64);
-    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
-    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-2);
+    for (const int64_t c : {64, 128, 256}) {
+      const torch::Tensor x = torch::randn({20, c}) * 1e-2 + 1000;
+      const Params p = RandomParams(c);
+      const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32);
+      EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5)), 2e-2) << "C = " << c;
+    }
   }
 }
 
@@ -69,14 +73,16 @@ TEST(FusedLayerNormTest, Bf16NarrowedRowsWithAFloatResidual) {
     SCOPED_TRACE(ToString(isa));
     torch::manual_seed(3);
     // A slice of a fused product's output, as the transformer passes it: rows 3C apart.
-    const torch::Tensor product = (torch::randn({2, 50, 3 * 32}) * 2).to(torch::kBFloat16);
-    const torch::Tensor x = product.narrow(-1, 32, 32);
-    ASSERT_FALSE(x.is_contiguous());
-    const torch::Tensor residual = torch::randn({2, 50, 32});
-    const Params p = RandomParams(32);
-    const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
-    EXPECT_EQ(out.scalar_type(), torch::kFloat32);
-    EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5, residual)), 2e-5);
+    for (const int64_t c : {32, 128}) {
+      const torch::Tensor product = (torch::randn({2, 50, 3 * c}) * 2).to(torch::kBFloat16);
+      const torch::Tensor x = product.narrow(-1, c, c);
+      ASSERT_FALSE(x.is_contiguous());
+      const torch::Tensor residual = torch::randn({2, 50, c});
+      const Params p = RandomParams(c);
+      const torch::Tensor out = FusedLayerNorm(x, p.w, p.b, 1e-5, torch::kFloat32, residual);
+      EXPECT_EQ(out.scalar_type(), torch::kFloat32);
+      EXPECT_LT(MaxError(out, Reference(x, p.w, p.b, 1e-5, residual)), 2e-5) << "C = " << c;
+    }
   }
 }
 

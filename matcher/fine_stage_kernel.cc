@@ -10,6 +10,7 @@
 #include <string>
 
 #include "matcher/bf16_narrowing.h"
+#include "matcher/kernel_multiversion.h"
 #include "matcher/linear_attention_kernel.h"
 #include "matcher/matrix_product.h"
 #include "matcher/window_rows.h"
@@ -37,6 +38,37 @@ void CheckFilter(const torch::Tensor& w, int64_t out, int64_t in, const char* na
       w.size(0) != out || w.size(1) != in || w.numel() != out * in) {
     Fail(std::string(name) + " must be a contiguous bf16 filter [" + std::to_string(out) + ", " +
          std::to_string(in) + "]");
+  }
+}
+
+// dots[t] = <rows[t], centre> in float64 for `taps` rows of c floats, over 8 independent partial
+// sums (vectorised; one float64 accumulator was a serial chain of adds that took 2/3 of the
+// expectation's time, 1 ms of the loflat stage).
+LOFLAT_MULTIVERSION void TapDots(const float* __restrict rows, const float* __restrict centre,
+                                 int64_t taps, int64_t c, double* __restrict dots) {
+  constexpr int64_t kLanes = 8;
+  const int64_t whole = c - c % kLanes;
+  for (int64_t t = 0; t < taps; ++t) {
+    const float* __restrict row = rows + t * c;
+    double lanes[kLanes] = {};
+    for (int64_t j = 0; j < whole; j += kLanes) {
+      for (int64_t u = 0; u < kLanes; ++u) {
+        lanes[u] += static_cast<double>(row[j + u]) * static_cast<double>(centre[j + u]);
+      }
+    }
+    for (int64_t j = whole; j < c; ++j) lanes[0] += static_cast<double>(row[j]) * centre[j];
+    double dot = 0;
+    for (int64_t u = 0; u < kLanes; ++u) dot += lanes[u];
+    dots[t] = dot;
+  }
+}
+
+// rows[t] += context for `taps` rows of c floats (the merge's coarse share; in the baseline
+// build's SSE2 otherwise).
+LOFLAT_MULTIVERSION void AddToRows(float* __restrict rows, const float* __restrict context,
+                                   int64_t taps, int64_t c) {
+  for (int64_t t = 0; t < taps; ++t) {
+    for (int64_t j = 0; j < c; ++j) rows[t * c + j] += context[j];
   }
 }
 
@@ -137,11 +169,10 @@ class FineBlocks {
     const float* f1 = rows.x[1].data() + k * taps_ * c_;
     const double inv_sqrt_c = 1.0 / std::sqrt(static_cast<double>(c_));
     std::vector<double>& sim = rows.heat;
+    TapDots(f1, centre, taps_, c_, sim.data());
     double top = -INFINITY;
     for (int64_t t = 0; t < taps_; ++t) {
-      double dot = 0;
-      for (int64_t j = 0; j < c_; ++j) dot += static_cast<double>(f1[t * c_ + j]) * centre[j];
-      sim[t] = dot * inv_sqrt_c;
+      sim[t] *= inv_sqrt_c;
       top = std::max(top, sim[t]);
     }
     double total = 0, mx = 0, my = 0, mxx = 0, myy = 0;
@@ -183,11 +214,7 @@ class FineBlocks {
     GemmNTBf16(rows.in16.data(), Bits(w_.merge_window), n, c, c, x);
     const float* context = side.context.data_ptr<float>();
     for (int64_t k = 0; k < count; ++k) {
-      const float* ctx = context + (first + k) * c;
-      for (int64_t t = 0; t < taps_; ++t) {
-        float* row = x + (k * taps_ + t) * c;
-        for (int64_t j = 0; j < c; ++j) row[j] += ctx[j];
-      }
+      AddToRows(x + k * taps_ * c, context + (first + k) * c, taps_, c);
     }
   }
 

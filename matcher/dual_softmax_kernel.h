@@ -1,8 +1,8 @@
 // Vectorised passes of the dual-softmax coarse matching over a block of the similarity matrix
 // (`rows` x `cols` floats, row-major). Each call is single-threaded: callers split the rows among
-// threads, give each thread its own column state and merge those at the end. The two passes that
-// take nearly all the time (two exponentials per entry) have an AVX-512 variant, picked at run
-// time: GCC's vectorisation of the portable loops ran them 3x slower (9.5 vs 3.2 ms for 4800^2
+// threads, give each thread its own column state and merge those at the end. The pass that takes
+// nearly all the time (AccumulateDualLse, exponentials of every entry) has an AVX-512 variant,
+// picked at run time: GCC's vectorisation of the portable loops ran them 3x slower (9.5 vs 3.2 ms for 4800^2
 // entries, 2 threads). ActiveKernelIsa() (cpu_features.h) picks the variant.
 #pragma once
 
@@ -40,8 +40,7 @@ struct CandidateSink {
 
 // Adds the block to the column state and writes each row's log-sum-exp to row_lse; with
 // `candidates`, also appends each row's candidates as soon as its log-sum-exp is known, while
-// the row is still in L1 (a separate pass over a slab read it back from L3: 1.3 of 5 ms).
-// scratch holds 2 * cols floats.
+// the row is still in L1, instead of reading the slab once more. scratch holds 2 * cols floats.
 void AccumulateDualLse(const float* sim, int64_t rows, int64_t cols, float* row_lse,
                        ColumnLseState columns, float* scratch,
                        const CandidateSink* candidates = nullptr);

@@ -64,7 +64,8 @@ LOFLAT_AVX512_INLINE __m512 TreeSum(__m512* t) {
 // The same steps for C = 16 V (the transformers' 128 and 256): each row's values stay in
 // registers between the passes (no buffer round trip, no masks), and R rows go through each step
 // together, so that one row's horizontal sums, square root and division overlap another's. The
-// fine stage spent 4.4 ms of 60 in the general loop (perf, 1,000 matches, C 128).
+// general loop had 6% of the loflat fine stage's perf samples (1,000 matches, C 128); this one
+// took the stage from 58.3 to 57.1 ms (medians of four alternating runs, 2 threads).
 template <int V, int R, typename In, typename Res, typename Out>
 LOFLAT_AVX512_INLINE void RowGroup(const LayerNormRows& a, int64_t r) {
   constexpr int64_t c = 16 * V;

@@ -2,8 +2,8 @@
 // (`rows` x `cols` floats, row-major). Each call is single-threaded: callers split the rows among
 // threads, give each thread its own column state and merge those at the end. The pass that takes
 // nearly all the time (AccumulateDualLse, exponentials of every entry) has an AVX-512 variant,
-// picked at run time: GCC's vectorisation of the portable loops ran them 3x slower (9.5 vs 3.2 ms for 4800^2
-// entries, 2 threads). ActiveKernelIsa() (cpu_features.h) picks the variant.
+// picked at run time: GCC's vectorisation of the portable loops ran them 3x slower (9.5 vs 3.2 ms
+// for 4800^2 entries, 2 threads). ActiveKernelIsa() (cpu_features.h) picks the variant.
 #pragma once
 
 #include <cstdint>

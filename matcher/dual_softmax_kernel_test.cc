@@ -99,8 +99,7 @@ TEST(DualSoftmaxKernel, CandidatesAreTheEntriesAboveTheRowFloor) {
     std::vector<float> lse(s.rows);
     std::vector<SimCandidate> found = {{-1, -1, 0.0f}};  // appended to, not replaced
     const CandidateSink first{log_floor, 100, &found}, second{log_floor, 107, &found};
-    AccumulateDualLse(sim, 7, s.cols, lse.data(), {max.data(), sum.data()}, scratch.data(),
-                      &first);
+    AccumulateDualLse(sim, 7, s.cols, lse.data(), {max.data(), sum.data()}, scratch.data(), &first);
     AccumulateDualLse(sim + 7 * s.cols, s.rows - 7, s.cols, lse.data() + 7,
                       {max.data(), sum.data()}, scratch.data(), &second);
     // Expected from the row log-sum-exps of this run (RowAndColumnLogSumExps checks those).

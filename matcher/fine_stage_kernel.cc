@@ -42,8 +42,8 @@ void CheckFilter(const torch::Tensor& w, int64_t out, int64_t in, const char* na
 }
 
 // dots[t] = <rows[t], centre> in float64 for `taps` rows of c floats, over 8 independent partial
-// sums (vectorised; one float64 accumulator was a serial chain of adds that took 2/3 of the
-// expectation's time, 1 ms of the loflat stage).
+// sums, which vectorise: one float64 accumulator was a serial chain of adds that had two thirds
+// of the expectation's perf samples (with AddToRows, the loflat stage went from 57.1 to 56.2 ms).
 LOFLAT_MULTIVERSION void TapDots(const float* __restrict rows, const float* __restrict centre,
                                  int64_t taps, int64_t c, double* __restrict dots) {
   constexpr int64_t kLanes = 8;

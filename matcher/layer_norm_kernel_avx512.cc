@@ -84,7 +84,8 @@ LOFLAT_AVX512_INLINE void RowGroup(const LayerNormRows& a, int64_t r) {
       x[i][j] = _mm512_sub_ps(x[i][j], mean[i]);
       t[j] = _mm512_mul_ps(x[i][j], x[i][j]);
     }
-    inv_std[i] = _mm512_set1_ps(1.0f / std::sqrt(_mm512_reduce_add_ps(TreeSum<V>(t)) * inv_c + a.eps));
+    inv_std[i] =
+        _mm512_set1_ps(1.0f / std::sqrt(_mm512_reduce_add_ps(TreeSum<V>(t)) * inv_c + a.eps));
   }
   for (int i = 0; i < R; ++i) {
     Out* out = static_cast<Out*>(a.out) + (r + i) * c;

@@ -69,9 +69,8 @@ void GemmNT(const float* a, const float* b, int64_t m, int64_t n, int64_t k, flo
 
 void GemmNTBf16(const uint16_t* a, const uint16_t* b, int64_t m, int64_t n, int64_t k, float* c,
                 int64_t lda, float alpha) {
-  CheckGemm(
-      dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, alpha, a, lda > 0 ? lda : k, b, k, 0.0f, c, n),
-      "gemm_bf16bf16f32");
+  CheckGemm(dnnl_gemm_bf16bf16f32('N', 'T', m, n, k, alpha, a, lda > 0 ? lda : k, b, k, 0.0f, c, n),
+            "gemm_bf16bf16f32");
 }
 
 int64_t BalancedBlockRows(int64_t rows, int64_t most) {

@@ -21,7 +21,7 @@ for round in $(seq "$rounds"); do
     for bench in "$@"; do
       echo "== $bench $config round $round $(date +%T)"
       "$bench" --config "$config" --size 640x480 --threads 2 --repeats "$repeats" --paths bf16 \
-        --no_accuracy 2>&1 | grep -E "^(measured|backbone|coarse|fine|bf16) "
+        --no_accuracy 2>&1 | grep -E "^(measured|peaks again|the peaks|backbone|coarse|fine|bf16) "
     done
   done
 done

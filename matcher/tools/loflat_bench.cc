@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <functional>
 #include <iostream>
@@ -168,6 +169,30 @@ Peaks MeasurePeaks(bool bf16) {
     peaks.matmul[type] = std::max({mm, conv1x1, gemm});
   }
   return peaks;
+}
+
+void PrintPeaks(const char* title, int threads, const Peaks& peaks, bool bf16) {
+  std::printf("%s, %d threads (GFLOP/s): conv fp32 %.1f, matmul fp32 %.1f", title, threads,
+              peaks.conv.at(torch::kFloat32), peaks.matmul.at(torch::kFloat32));
+  if (bf16) {
+    std::printf(", conv bf16 %.1f, matmul bf16 %.1f", peaks.conv.at(torch::kBFloat16),
+                peaks.matmul.at(torch::kBFloat16));
+  }
+  std::printf("\n");
+}
+
+// The largest relative difference between two measurements of the same peaks.
+double LargestChange(const Peaks& a, const Peaks& b) {
+  double largest = 0;
+  const auto compare = [&](const std::map<torch::ScalarType, double>& x,
+                           const std::map<torch::ScalarType, double>& y) {
+    for (const auto& [type, gflops] : x) {
+      largest = std::max(largest, std::abs(y.at(type) - gflops) / gflops);
+    }
+  };
+  compare(a.conv, b.conv);
+  compare(a.matmul, b.matmul);
+  return largest;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -584,18 +609,19 @@ int main(int argc, char** argv) {
             reached, n);
       }
       const loflat::Peaks peaks = loflat::MeasurePeaks(bf16);
-      std::printf("\nmeasured peaks, %d threads (GFLOP/s): conv fp32 %.1f, matmul fp32 %.1f", n,
-                  peaks.conv.at(torch::kFloat32), peaks.matmul.at(torch::kFloat32));
-      if (bf16) {
-        std::printf(", conv bf16 %.1f, matmul bf16 %.1f", peaks.conv.at(torch::kBFloat16),
-                    peaks.matmul.at(torch::kBFloat16));
-      }
-      std::printf("\n");
+      loflat::PrintPeaks("\nmeasured peaks", n, peaks, bf16);
       for (const auto& [width, height] : sizes) {
         for (const auto& name : configs) {
           loflat::BenchConfig(name, width, height, options, peaks);
         }
       }
+      // The shares above are against the start-up peaks; timing them again shows how far the
+      // machine's speed moved meanwhile (on a shared virtual machine, by 10% within minutes).
+      const loflat::Peaks after = loflat::MeasurePeaks(bf16);
+      loflat::PrintPeaks("\npeaks again after the stages", n, after, bf16);
+      const double drift = loflat::LargestChange(peaks, after);
+      std::printf("the peaks moved by up to %.0f%% during the run%s\n", 100 * drift,
+                  drift > 0.05 ? ": the machine's speed changed, compare shares with care" : "");
     }
     return 0;
   });

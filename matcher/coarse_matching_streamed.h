@@ -32,7 +32,8 @@ struct StreamedMatchingOptions {
   bool bf16_similarity = false;
 };
 
-// f0 [B, L, C], f1 [B, S, C] (float), masks [B, L] / [B, S] bool or undefined. log P[i, j] =
+// f0 [B, L, C], f1 [B, S, C] (float32 or bf16; bf16 tokens enter the bf16 similarity as they
+// are, others are rounded to it), masks [B, L] / [B, S] bool or undefined. log P[i, j] =
 // 2 sim - lse_rows(sim)_i - lse_cols(sim)_j with sim = <f0_i, f1_j> / (C * temperature), which is
 // log(softmax over i * softmax over j). Same selection as ExtractCoarseMatches: above threshold,
 // off the border, mutual maximum, first column of a row; mconf = P[b, i, j].

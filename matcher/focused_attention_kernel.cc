@@ -528,19 +528,22 @@ LOFLAT_AVX512_BF16 void QueryRange(const Problem& pr, const QueryArgs& qa, int64
 
 }  // namespace
 
-bool FocusedAttentionBf16Applies(const torch::Tensor& q, const torch::Tensor& k,
-                                 const torch::Tensor& v, int64_t heads) {
+bool FocusedAttentionBf16Runs(int64_t channels, int64_t heads) {
 #if defined(__GNUC__) && defined(__x86_64__)
   static const bool cpu = CpuHasAvx512Bf16() && ActiveKernelIsa() == KernelIsa::kAvx512;
-  if (!cpu || heads <= 0) return false;
+  return cpu && heads > 0 && channels == heads * kHead && channels % (2 * kLanes) == 0;
+#else
+  (void)channels, (void)heads;
+  return false;
+#endif
+}
+
+bool FocusedAttentionBf16Applies(const torch::Tensor& q, const torch::Tensor& k,
+                                 const torch::Tensor& v, int64_t heads) {
   for (const torch::Tensor* x : {&q, &k, &v}) {
     if (x->scalar_type() != torch::kBFloat16 || x->dim() != 3 || x->stride(2) != 1) return false;
   }
-  return q.size(2) == heads * kHead && q.size(2) % (2 * kLanes) == 0;
-#else
-  (void)q, (void)k, (void)v, (void)heads;
-  return false;
-#endif
+  return FocusedAttentionBf16Runs(q.size(2), heads);
 }
 
 torch::Tensor FusedFocusedAttentionBf16(

@@ -26,9 +26,12 @@ struct DepthwiseBranch {
   int64_t height = 0, width = 0;  // the tokens' grid, row-major: L = S = height * width
 };
 
-// Whether FusedFocusedAttentionBf16 runs for these inputs on this CPU: AVX512-BF16 with the
-// AVX-512 kernels selected (cpu_features.h), q, k and v bf16 [B, N, C] with a unit channel stride,
-// 32-wide heads.
+// Whether FusedFocusedAttentionBf16 can run on this CPU for tokens of `channels` in `heads`
+// heads: AVX512-BF16 with the AVX-512 kernels selected (cpu_features.h), 32-wide heads.
+bool FocusedAttentionBf16Runs(int64_t channels, int64_t heads);
+
+// Whether it runs for these inputs: FocusedAttentionBf16Runs, and q, k and v bf16 [B, N, C] with
+// a unit channel stride.
 bool FocusedAttentionBf16Applies(const torch::Tensor& q, const torch::Tensor& k,
                                  const torch::Tensor& v, int64_t heads);
 

@@ -92,8 +92,7 @@ double RelativeMaxError(const torch::Tensor& out, const torch::Tensor& ref) {
 }
 
 bool Skip() {
-  const auto x = torch::zeros({1, 1, 32}, torch::kBFloat16);
-  return !FocusedAttentionBf16Applies(x, x, x, 1);
+  return !FocusedAttentionBf16Runs(32, 1);
 }
 
 // The sums' operands are rounded to bf16 (phi(q), phi(k) and K V; v is bf16 already): up to 2^-9
@@ -163,6 +162,10 @@ TEST(FusedFocusedAttentionBf16Test, RefusesWhatItDoesNotTake) {
                         int64_t heads, const DepthwiseBranch& dw) {
     return FusedFocusedAttentionBf16(q, k, v, heads, t.map, {}, {}, t.scales, dw);
   };
+  EXPECT_TRUE(FocusedAttentionBf16Runs(64, 2));
+  EXPECT_FALSE(FocusedAttentionBf16Runs(64, 4));  // 16-wide heads
+  EXPECT_FALSE(FocusedAttentionBf16Runs(48, 1));
+  EXPECT_TRUE(FocusedAttentionBf16Applies(t.q, t.k, t.v, t.heads));
   EXPECT_FALSE(FocusedAttentionBf16Applies(t.q.to(torch::kFloat32), t.k, t.v, t.heads));
   EXPECT_THROW(call(t.q.to(torch::kFloat32), t.k, t.v, t.heads, t.dw), std::invalid_argument);
   EXPECT_THROW(call(t.q, t.k, t.v, 4, t.dw), std::invalid_argument);  // 16-wide heads

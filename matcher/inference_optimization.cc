@@ -219,10 +219,9 @@ FastTransformer::FastTransformer(nn::Module& transformer, const TransformerConfi
   torch::NoGradGuard no_grad;
   // FusedFocusedAttentionBf16 takes the bf16 products' rows of 32-wide heads on CPUs with
   // AVX512-BF16: decided once, for Attend and for those who report the arithmetic (loflat_bench).
-  const torch::Tensor rows = torch::zeros({1, 1, config.d_model}, torch::kBFloat16);
   fused_bf16_attention_ = fused_bf16_attention && dtype == torch::kBFloat16 &&
                           config.attention == AttentionType::kFocused &&
-                          FocusedAttentionBf16Applies(rows, rows, rows, config.nhead);
+                          FocusedAttentionBf16Runs(config.d_model, config.nhead);
   const ModuleMap modules = transformer.named_modules();
   const int64_t c = config.d_model;
   for (size_t i = 0; i < config.layers.size(); ++i) {

@@ -1,6 +1,7 @@
 # reconstruction/: ground-truth scenes, two-view geometry, the SIFT reference matcher and the
 # pair benchmarks (loflat_eval_pairs).
 add_library(loflat_reconstruction
+  depth_check.cc
   megadepth_pairs.cc
   pair_benchmark.cc
   pose_estimation.cc
@@ -9,8 +10,12 @@ add_library(loflat_reconstruction
 target_include_directories(loflat_reconstruction PUBLIC ${PROJECT_SOURCE_DIR})
 # loflat_pose_refinement (Ceres) is a separate torch-free library; what links this one links
 # OpenBLAS first.
+# Depth maps of MegaDepth scenes are HDF5: OpenCV's contrib module (libopencv-dev on Debian).
+if(NOT TARGET opencv_hdf)
+  message(FATAL_ERROR "OpenCV's hdf module (opencv_hdf) is needed to read MegaDepth depth maps")
+endif()
 target_link_libraries(loflat_reconstruction PUBLIC loflat_matcher loflat_scene_gt ${OpenCV_LIBS}
-                      Eigen3::Eigen PRIVATE loflat_pose_refinement)
+                      Eigen3::Eigen PRIVATE loflat_pose_refinement opencv_hdf)
 target_precompile_headers(loflat_reconstruction REUSE_FROM loflat_matcher)
 
 add_executable(loflat_eval_pairs tools/loflat_eval_pairs.cc)
@@ -23,6 +28,7 @@ install(TARGETS loflat_eval_pairs RUNTIME DESTINATION bin)
 if(LOFLAT_BUILD_TESTS)
   add_executable(loflat_reconstruction_tests
     feature_cache_test.cc
+    depth_check_test.cc
     megadepth_pairs_test.cc
     pair_benchmark_test.cc
     pose_estimation_test.cc
@@ -54,6 +60,12 @@ if(LOFLAT_BUILD_TESTS)
   loflat_eval_cli_test(eval_pairs_bad_matcher 2 "--matcher must be loflat, sift or both" ${EVAL}
                        --homography ${NOWHERE} --matcher orb)
   loflat_eval_cli_test(eval_pairs_bad_scene 2 "--scene must be strecha" ${EVAL} --scene colmap:x)
+  loflat_eval_cli_test(eval_pairs_bad_rgbd_intrinsics 2 "--scene rgbd needs rgbd:DIR:FX,FY,CX,CY"
+                       ${EVAL} --scene rgbd:${NOWHERE}:518,519,325.5)
+  loflat_eval_cli_test(eval_pairs_missing_bundler_images 1 "image folder '.*no_such_dir/images' does not exist"
+                       ${EVAL} --scene bundler:${NOWHERE}/images:${NOWHERE}/bundle.out --matcher sift)
+  loflat_eval_cli_test(eval_pairs_missing_rgbd_poses 1 "cannot open '.*no_such_dir/pose.txt'" ${EVAL}
+                       --scene rgbd:${NOWHERE}:518,519,325.5,253.5 --matcher sift)
   loflat_eval_cli_test(eval_pairs_missing_gt 1 "no_such_dir/gt' does not exist" ${EVAL}
                        --scene strecha:${NOWHERE}/images:${NOWHERE}/gt --matcher sift)
   loflat_eval_cli_test(eval_pairs_missing_homography 1 "no_such_dir' does not exist" ${EVAL}

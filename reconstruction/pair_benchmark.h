@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include "matcher/pair_matcher.h"
+#include "reconstruction/depth_check.h"
 #include "reconstruction/scene_cameras.h"
 
 namespace loflat {
@@ -15,7 +17,7 @@ struct PairBenchmark {
   std::string name;         // scene or sequence folder name, e.g. "fountain-P11"
   bool homography = false;  // else relative pose
   std::vector<std::string> image_paths;
-  std::vector<SceneCamera> cameras;        // pose mode, one per image
+  std::vector<SceneCamera> cameras;        // pose mode, one per image (distortion, depth maps)
   std::vector<std::pair<int, int>> pairs;  // image indices
   std::vector<cv::Matx33d> H_gt;           // homography mode, one per pair: x_j ~ H x_i
   cv::Size first_image_size;               // homography mode: the scored corners are image 0's
@@ -26,20 +28,50 @@ struct PairBenchmark {
   int duplicate_pairs_removed = 0;         // MegaDepth: rows with an already seen pair identifier
 };
 
-// `strecha:IMAGES_DIR:GT_DIR` or `middlebury:PAR_FILE` (the first ':' after strecha splits
-// the two folders, so IMAGES_DIR must not contain one).
+// `strecha:IMAGES_DIR:GT_DIR`, `middlebury:PAR_FILE`, `bundler:IMAGES_DIR:BUNDLE_FILE`,
+// `rgbd:DIR:FX,FY,CX,CY` or `megadepth_pair:DIR` (the first ':' after the kind splits the two
+// paths, so IMAGES_DIR must not contain one; for rgbd the last ':' precedes the intrinsics).
 struct SceneSpec {
-  std::string kind;  // "strecha" or "middlebury"
-  std::string images_dir, gt_path;
+  std::string kind;              // "strecha", "middlebury", "bundler", "rgbd" or "megadepth_pair"
+  std::string images_dir;        // strecha, bundler
+  std::string gt_path;           // GT_DIR, PAR_FILE, BUNDLE_FILE or DIR
+  PinholeIntrinsics intrinsics;  // rgbd
 };
+
+// The `--scene` forms, for usage texts.
+constexpr char kSceneSpecForms[] =
+    "strecha:IMAGES_DIR:GT_DIR, middlebury:PAR_FILE, bundler:IMAGES_DIR:BUNDLE_FILE, "
+    "rgbd:DIR:FX,FY,CX,CY or megadepth_pair:DIR";
 
 // Throws std::invalid_argument (meant as a usage error) for a malformed spec.
 SceneSpec ParseSceneSpec(const std::string& spec);
 
 // All pairs i < j of the scene's cameras whose image file exists (templeRing ships 19 of its 47
-// images). Throws std::runtime_error naming the file for unreadable ground truth or fewer than
-// two images.
+// images; Bundler cameras with f = 0 count as without image). Bundler camera k is the k-th
+// image of IMAGES_DIR by name (.jpg, .jpeg, .png, .ppm), as Bundler's list.txt orders them.
+// Bundler, RGB-D and MegaDepth cameras get their image size from the image; RGB-D and MegaDepth
+// ones a depth map, which must exist. Throws std::runtime_error naming the file for unreadable
+// ground truth or images, a missing depth map, or fewer than two images.
 PairBenchmark LoadSceneBenchmark(const SceneSpec& spec);
+
+// The images of a Bundler scene, in Bundler's camera order, with their sizes. Throws
+// std::runtime_error naming the folder or an unreadable image.
+std::vector<BundlerImage> ListBundlerImages(const std::string& images_dir);
+
+// Whether every camera of a pose benchmark has a depth map (the depth check applies).
+bool HasDepth(const PairBenchmark& benchmark);
+
+// The matches with both ends moved to their pinhole pixels (UndistortPixel); unchanged for
+// cameras without distortion.
+std::vector<PointMatch> UndistortedMatches(const std::vector<PointMatch>& matches,
+                                           const SceneCamera& camera0, const SceneCamera& camera1);
+
+// Pair `pair`'s matches (original pixels, pinhole cameras) against the depth-projected truth of
+// its two cameras' depth maps and ground-truth relative pose. Throws std::runtime_error naming a
+// depth map that is unreadable or does not fit its image.
+DepthCheck CheckPairWithDepth(const PairBenchmark& benchmark, size_t pair,
+                              const std::vector<PointMatch>& matches,
+                              const DepthCheckOptions& options = {});
 
 // An Oxford-style sequence: img1, img2, ... (.png, .ppm or .jpg) and H1to<k>p files holding
 // 3x3 homographies x_k ~ H x_1; pairs (1, k). Throws std::runtime_error naming the file.

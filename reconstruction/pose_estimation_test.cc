@@ -66,6 +66,24 @@ TEST(EstimateRelativePoseTest, RecoversKnownPoseFromNoisyMatches) {
   }
 }
 
+// fx != fy (rgbd_room: 518 / 519; here far apart so that a swap or a shared focal shows): each
+// axis must be normalised by its own focal length.
+TEST(EstimateRelativePoseTest, NonSquarePixelsAreNormalisedPerAxis) {
+  Eigen::Matrix3d K0, K1, K0_swapped;
+  K0 << 600, 0, 500, 0, 900, 380, 0, 0, 1;
+  K1 << 700, 0, 520, 0, 500, 370, 0, 0, 1;
+  K0_swapped << 900, 0, 500, 0, 600, 380, 0, 0, 1;
+  std::mt19937 rng(11);
+  const RelativePose gt{Rotation(10.0, {0.2, 1, 0.1}), {-1.0, 0.2, 0.3}};
+  const std::vector<PointMatch> matches = SyntheticMatches(K0, K1, gt, 300, 0, 0.0, rng);
+  const PoseEstimate estimate = EstimateRelativePose(matches, K0, K1);
+  ASSERT_TRUE(estimate.success);
+  EXPECT_LT(PoseErrorDeg(estimate.pose, gt), 0.05);
+  EXPECT_GT(estimate.inliers, 290);
+  const PoseEstimate swapped = EstimateRelativePose(matches, K0_swapped, K1);
+  EXPECT_TRUE(!swapped.success || PoseErrorDeg(swapped.pose, gt) > 1.0);
+}
+
 TEST(EstimateRelativePoseTest, FewerThanFiveMatchesFail) {
   const std::vector<PointMatch> four(4, PointMatch{1, 2, 3, 4, 1});
   EXPECT_FALSE(

@@ -1,7 +1,8 @@
 // loflat_eval_pairs: the MegaDepth-1500 two-view benchmark (LOFLAT_SPEC.md section 4), and the
 // same protocol on the calibrated scenes and the graf homography sequence, LoFLAT against the
 // OpenCV SIFT reference on identical resized pixels. Relative poses come from the spec's OpenCV
-// RANSAC (the headline figures) and, reported separately, from MAGSAC++ with a Sampson refinement.
+// RANSAC (the headline figures) and, reported separately, from MAGSAC++ with a Sampson refinement;
+// scenes with depth maps also report the share of matches within 3 px of the depth-projected truth.
 #include <unistd.h>
 
 #include <algorithm>
@@ -115,6 +116,7 @@ struct EstimateResult {
 struct PairResult {
   int image0 = 0, image1 = 0;
   size_t matches = 0;
+  DepthCheck depth;                       // scenes with depth maps
   std::vector<EstimateResult> estimates;  // one per estimator: the matches in the matcher's order
   std::vector<std::vector<double>> run_errors;  // per estimator, runs 1.. (--ransac_runs)
 };
@@ -134,6 +136,7 @@ struct MatcherResult {
   std::vector<EstimatorSummary> by;  // one per estimator
   double mean_matches = 0;
   double seconds_per_pair = 0;  // matching incl. amortised feature extraction (image decode too)
+  DepthCheck depth;             // summed over the pairs (scenes with depth maps)
 };
 
 class Progress {
@@ -178,7 +181,8 @@ EstimateResult EstimatePair(const PairBenchmark& benchmark, size_t p,
   const SceneCamera &c0 = benchmark.cameras[i], &c1 = benchmark.cameras[j];
   EssentialOptions options;
   options.estimator = estimator.pose;
-  const PoseEstimate estimate = EstimateRelativePose(matches, c0.K, c1.K, options);
+  const PoseEstimate estimate =
+      EstimateRelativePose(UndistortedMatches(matches, c0, c1), c0.K, c1.K, options);
   result.inliers = estimate.inliers;
   result.refined = estimate.refined;
   result.refinement_points = estimate.refinement_points;
@@ -236,6 +240,10 @@ MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
     pair.image0 = i;
     pair.image1 = j;
     pair.matches = matches.size();
+    if (HasDepth(benchmark)) {
+      pair.depth = CheckPairWithDepth(benchmark, p, matches);
+      result.depth += pair.depth;
+    }
     pair.run_errors.resize(estimators.size());
     for (size_t e = 0; e < estimators.size(); ++e) {
       const auto estimate_start = Clock::now();
@@ -285,6 +293,26 @@ MatcherResult Evaluate(const PairBenchmark& benchmark, BenchMatcher& matcher,
   return result;
 }
 
+// The depth check per matcher: the share of the checked matches within 3 px, and per pair the
+// matches without depth in image 0, occluded in image 1, checked, and unverifiable.
+void PrintDepthTable(const std::vector<MatcherResult>& results, size_t pairs) {
+  const DepthCheckOptions options;
+  std::cout << "depth check: image-0 ends with depth, projected into image 1 (occluded: depth 1 "
+            << "differs by >= " << 100 * options.max_relative_depth_difference << "%)\n"
+            << std::left << std::setw(8) << "matcher" << std::right << std::setw(10) << "<3px %"
+            << std::setw(14) << "matches/pair" << std::setw(10) << "no depth" << std::setw(10)
+            << "occluded" << std::setw(9) << "checked" << std::setw(12) << "unverified"
+            << "  (per pair)\n";
+  const double n = std::max<size_t>(pairs, 1);
+  for (const MatcherResult& r : results) {
+    const DepthCheck& d = r.depth;
+    std::cout << std::left << std::setw(8) << r.name << std::right << std::fixed
+              << std::setprecision(1) << std::setw(10) << 100 * d.Share() << std::setw(14)
+              << d.matches / n << std::setw(10) << d.no_depth / n << std::setw(10) << d.occluded / n
+              << std::setw(9) << d.checked / n << std::setw(12) << d.unverified / n << "\n";
+  }
+}
+
 void PrintTable(const PairBenchmark& benchmark, const std::vector<MatcherResult>& results,
                 const std::vector<Estimator>& estimators, int resize, int ransac_runs) {
   const size_t pairs = results.empty() ? 0 : results[0].pairs.size();
@@ -317,6 +345,7 @@ void PrintTable(const PairBenchmark& benchmark, const std::vector<MatcherResult>
                 << std::setw(9) << std::setprecision(1) << 1000 * by.seconds_per_pair << "\n";
     }
   }
+  if (HasDepth(benchmark)) PrintDepthTable(results, pairs);
   for (const MatcherResult& r : results) {
     std::cout << "  " << r.name << ": " << r.description << "\n";
   }
@@ -342,6 +371,19 @@ nlohmann::json EstimateJson(const PairBenchmark& benchmark, const Estimator& est
     json["unrefined_error"] = Number(r.unrefined_error);
   }
   return json;
+}
+
+nlohmann::json DepthJson(const DepthCheck& d) {
+  const DepthCheckOptions options;
+  return {{"max_error_px", options.max_error_px},
+          {"max_relative_depth_difference", options.max_relative_depth_difference},
+          {"matches", d.matches},
+          {"no_depth", d.no_depth},
+          {"occluded", d.occluded},
+          {"checked", d.checked},
+          {"unverified", d.unverified},
+          {"within", d.within},
+          {"share_within_percent", 100 * d.Share()}};
 }
 
 nlohmann::json AucJson(const PairBenchmark& benchmark, const std::vector<double>& aucs) {
@@ -381,6 +423,7 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
     m["mean_matches"] = r.mean_matches;
     m["failures"] = r.by[0].failures;
     m["seconds_per_pair"] = r.seconds_per_pair;
+    if (HasDepth(benchmark)) m["depth_check"] = DepthJson(r.depth);
     for (size_t e = 0; e < estimators.size(); ++e) {
       nlohmann::json by = {{"auc_percent", AucJson(benchmark, r.by[e].aucs)},
                            {"failures", r.by[e].failures},
@@ -399,6 +442,7 @@ nlohmann::json ReportJson(const PairBenchmark& benchmark, const std::vector<Matc
       nlohmann::json json = {
           {"image0", pair.image0}, {"image1", pair.image1}, {"matches", pair.matches}};
       if (!benchmark.pair_labels.empty()) json["label"] = benchmark.pair_labels[p];
+      if (HasDepth(benchmark)) json["depth_check"] = DepthJson(pair.depth);
       json.update(EstimateJson(benchmark, estimators[0], pair.estimates[0]));
       for (size_t e = 0; e < estimators.size(); ++e) {
         json["estimators"][estimators[e].name] =
@@ -476,8 +520,9 @@ int Run(const CommandLine& cl) {
     benchmark = LoadSceneBenchmark(spec);
     if (benchmark.cameras_without_image > 0) {
       std::cerr << kProgram << ": note: " << benchmark.cameras_without_image << " cameras of '"
-                << spec.gt_path << "' have no image file; using the " << benchmark.cameras.size()
-                << " that do\n";
+                << spec.gt_path << "' have no image file"
+                << (spec.kind == "bundler" ? " or were not reconstructed (f = 0)" : "")
+                << "; using the " << benchmark.cameras.size() << " that do\n";
     }
   } else if (cl.Has("megadepth")) {
     benchmark = LoadMegaDepthBenchmark(cl.Get("megadepth"), cl.Get("root"));
@@ -532,13 +577,20 @@ int main(int argc, char** argv) {
   using loflat::OptionSpec;
   loflat::CommandLine cl(
       loflat::kProgram,
-      "(--megadepth PAIRS.tsv --root MEGADEPTH_ROOT | --scene strecha:IMAGES_DIR:GT_DIR | "
-      "--scene middlebury:PAR_FILE | --homography DIR) [options]",
+      "(--megadepth PAIRS.tsv --root MEGADEPTH_ROOT | --scene SPEC | --homography DIR) [options]",
       {OptionSpec{"megadepth", "PAIRS.tsv",
                   "MegaDepth-1500 pair list (../shared/data/megadepth1500/pairs.tsv): its pairs, "
                   "relative pose AUC"},
        OptionSpec{"root", "DIR", "with --megadepth: the MegaDepth root holding Undistorted_SfM/"},
-       OptionSpec{"scene", "SPEC", "calibrated scene: all image pairs i < j, relative pose AUC"},
+       OptionSpec{"scene", "SPEC",
+                  "calibrated scene, all image pairs i < j, relative pose AUC: "
+                  "strecha:IMAGES_DIR:GT_DIR (.camera files), middlebury:PAR_FILE, "
+                  "bundler:IMAGES_DIR:BUNDLE_FILE (bundle.out v0.3, camera k = k-th image by "
+                  "name, f = 0 skipped, radial k1 k2 undone before estimation), "
+                  "rgbd:DIR:FX,FY,CX,CY (pose.txt camera-to-world tx ty tz qx qy qz qw, "
+                  "color/k.png, depth/k.pgm in mm) or megadepth_pair:DIR (cameras.txt: name "
+                  "K(9) T(16) world-to-camera, depth <stem>.h5); rgbd and megadepth_pair also "
+                  "report the share of matches within 3 px of the depth-projected truth"},
        OptionSpec{"homography", "DIR", "img1..imgN + H1to<k>p: pairs 1->k, corner-error AUC"},
        OptionSpec{"matcher", "NAME", "loflat, sift or both (default both)"},
        OptionSpec{"estimator", "NAME",

@@ -78,13 +78,9 @@ std::vector<std::vector<Token>> ReadTokenLines(const std::string& path, bool ski
   std::vector<std::vector<Token>> lines;
   int line_number = 0;
   for (std::string line; std::getline(in, line);) {
-    ++line_number;
-    if (skip_comments && line.find_first_not_of(" \t") != std::string::npos &&
-        line[line.find_first_not_of(" \t")] == '#') {
-      continue;
-    }
-    std::vector<Token> words = SplitLine(line, line_number);
-    if (!words.empty()) lines.push_back(std::move(words));
+    std::vector<Token> words = SplitLine(line, ++line_number);
+    if (words.empty() || (skip_comments && words[0].text[0] == '#')) continue;
+    lines.push_back(std::move(words));
   }
   return lines;
 }

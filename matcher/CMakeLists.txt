@@ -49,7 +49,8 @@ set_source_files_properties(model_loading.cc PROPERTIES
 target_precompile_headers(loflat_matcher PRIVATE <torch/torch.h>)
 
 # Synthetic pairs: OpenCV only, no LibTorch.
-add_library(loflat_synthetic procedural_texture.cc homography_pair.cc scene_rendering.cc)
+add_library(loflat_synthetic procedural_texture.cc homography_pair.cc scene_rendering.cc
+            world_textures.cc room_world.cc object_world.cc plane_world.cc)
 target_include_directories(loflat_synthetic PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_synthetic PUBLIC ${OpenCV_LIBS})
 
@@ -106,7 +107,8 @@ if(LOFLAT_BUILD_TESTS)
   gtest_discover_tests(loflat_matcher_tests DISCOVERY_TIMEOUT 120
                        PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
 
-  add_executable(loflat_synthetic_tests homography_pair_test.cc scene_rendering_test.cc)
+  add_executable(loflat_synthetic_tests homography_pair_test.cc scene_rendering_test.cc
+                 synthetic_worlds_test.cc)
   target_link_libraries(loflat_synthetic_tests PRIVATE loflat_synthetic GTest::gtest
                         GTest::gtest_main)
   gtest_discover_tests(loflat_synthetic_tests)

@@ -11,6 +11,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "matcher/portable_random.h"
+
 namespace loflat {
 namespace {
 
@@ -21,27 +23,6 @@ constexpr int kMaxAttempts = 1000;
 constexpr double kMinDenominator = 0.25;
 // Overlap and coverage are estimated on a kGrid x kGrid lattice of cell centres.
 constexpr int kGrid = 32;
-
-// std::uniform_real_distribution and friends are implementation-defined; these are not, so a
-// seed gives the same pairs with libstdc++ and libc++.
-double Uniform01(std::mt19937& rng) {
-  const uint64_t hi = rng() >> 5;  // 27 bits
-  const uint64_t lo = rng() >> 6;  // 26 bits
-  return (static_cast<double>(hi) * 67108864.0 + static_cast<double>(lo)) / 9007199254740992.0;
-}
-
-double Uniform(std::mt19937& rng, double lo, double hi) {
-  return lo + (hi - lo) * Uniform01(rng);
-}
-
-int UniformInt(std::mt19937& rng, int lo, int hi) {  // inclusive
-  const int value = lo + static_cast<int>(std::floor(Uniform01(rng) * (hi - lo + 1.0)));
-  return std::min(value, hi);
-}
-
-bool Bernoulli(std::mt19937& rng, double probability) {
-  return Uniform01(rng) < probability;
-}
 
 std::string SizeString(cv::Size size) {
   return std::to_string(size.width) + "x" + std::to_string(size.height);
@@ -70,6 +51,8 @@ void Validate(const HomographySampling& s) {
           s.min_overlap);
   Require(s.min_valid_fraction >= 0.0 && s.min_valid_fraction <= 1.0, kWhere, "min_valid_fraction",
           "in [0, 1]", s.min_valid_fraction);
+  Require(s.large_rotation_probability >= 0.0 && s.large_rotation_probability <= 1.0, kWhere,
+          "large_rotation_probability", "in [0, 1]", s.large_rotation_probability);
 }
 
 void Validate(const PhotometricAugmentation& a) {
@@ -83,6 +66,12 @@ void Validate(const PhotometricAugmentation& a) {
           ">= contrast_min", a.contrast_max);
   Require(a.brightness_max >= 0.0 && std::isfinite(a.brightness_max), kWhere, "brightness_max",
           ">= 0", a.brightness_max);
+  Require(a.exposure_min > 0.0 && std::isfinite(a.exposure_min), kWhere, "exposure_min", "> 0",
+          a.exposure_min);
+  Require(a.exposure_max >= a.exposure_min && std::isfinite(a.exposure_max), kWhere, "exposure_max",
+          ">= exposure_min", a.exposure_max);
+  Require(a.vignette_max >= 0.0 && a.vignette_max <= 1.0, kWhere, "vignette_max", "in [0, 1]",
+          a.vignette_max);
   Require(a.blur_sigma_max >= 0.0 && std::isfinite(a.blur_sigma_max), kWhere, "blur_sigma_max",
           ">= 0", a.blur_sigma_max);
   Require(a.noise_sigma_max >= 0.0 && std::isfinite(a.noise_sigma_max), kWhere, "noise_sigma_max",
@@ -95,6 +84,8 @@ void Validate(const PhotometricAugmentation& a) {
       {"gamma_probability", a.gamma_probability},
       {"contrast_probability", a.contrast_probability},
       {"brightness_probability", a.brightness_probability},
+      {"exposure_probability", a.exposure_probability},
+      {"vignette_probability", a.vignette_probability},
       {"blur_probability", a.blur_probability},
       {"noise_probability", a.noise_probability},
       {"jpeg_probability", a.jpeg_probability}};
@@ -156,7 +147,10 @@ double Denominator(const cv::Matx33d& H, cv::Point2d p) {
 cv::Matx33d DrawCandidate(cv::Size out_size, const HomographySampling& s, std::mt19937& rng) {
   const double w = out_size.width, h = out_size.height;
   const double scale = std::exp(Uniform(rng, std::log(s.min_scale), std::log(s.max_scale)));
-  const double theta = Uniform(rng, -s.max_rotation_deg, s.max_rotation_deg) * kPi / 180.0;
+  const bool large_rotation =
+      s.large_rotation_probability > 0 && Bernoulli(rng, s.large_rotation_probability);
+  const double max_rotation_deg = large_rotation ? 180.0 : s.max_rotation_deg;
+  const double theta = Uniform(rng, -max_rotation_deg, max_rotation_deg) * kPi / 180.0;
   const double tilt = Uniform(rng, 0.0, s.max_tilt);
   const double tilt_direction = Uniform(rng, 0.0, 2.0 * kPi);
   const double tx = Uniform(rng, -s.max_translation, s.max_translation) * w;
@@ -317,6 +311,22 @@ cv::Mat ApplyPhotometric(const cv::Mat& grey, const PhotometricAugmentation& aug
   }
   if (Bernoulli(rng, a.brightness_probability)) {
     work += Uniform(rng, -a.brightness_max, a.brightness_max);
+  }
+  if (a.exposure_probability > 0 && Bernoulli(rng, a.exposure_probability)) {
+    work *= LogUniform(rng, a.exposure_min, a.exposure_max);
+  }
+  if (a.vignette_probability > 0 && Bernoulli(rng, a.vignette_probability)) {
+    // Gain 1 - strength r^2, r the distance from the centre over the half diagonal.
+    const double strength = Uniform(rng, 0.0, a.vignette_max);
+    const double cx = (work.cols - 1) / 2.0, cy = (work.rows - 1) / 2.0;
+    const double inv_r2 = 1.0 / (cx * cx + cy * cy + 1e-12);
+    for (int y = 0; y < work.rows; ++y) {
+      float* row = work.ptr<float>(y);
+      for (int x = 0; x < work.cols; ++x) {
+        const double r2 = ((x - cx) * (x - cx) + (y - cy) * (y - cy)) * inv_r2;
+        row[x] *= static_cast<float>(1.0 - strength * r2);
+      }
+    }
   }
   if (Bernoulli(rng, a.blur_probability)) {
     // Below ~0.5 a 3-tap Gaussian barely differs from the identity.

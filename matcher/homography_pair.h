@@ -25,6 +25,9 @@ struct HomographySampling {
   // In-plane rotation theta, uniform in [-max_rotation_deg, max_rotation_deg]. LoFTR-family
   // matchers are not rotation invariant; use ~30 or less for pairs they should solve.
   double max_rotation_deg = 180.0;
+  // The chance that theta is instead uniform in [-180, 180] (views turned to portrait or
+  // upside down); 0 draws nothing, so such samples stay those of earlier versions.
+  double large_rotation_probability = 0.0;
   // Perspective strength. In normalised image-0 coordinates n (centre 0, edges at +-1 on each
   // axis) P maps n to n / (1 + p.n), with a random direction for p and |p| uniform in
   // [0, max_tilt]. A tilt t along x makes the denominator run from 1 - t at one side edge to
@@ -73,7 +76,9 @@ HomographyPair MakeHomographyPair(const cv::Mat& source, cv::Size out_size,
                                   const HomographySampling& sampling, std::mt19937& rng);
 
 // Each effect is applied independently with its probability, in the order gamma, contrast,
-// brightness, blur, noise, JPEG. Intensities are 8-bit grey levels.
+// brightness, exposure, vignetting, blur, noise, JPEG. Intensities are 8-bit grey levels. The
+// exposure and vignetting draws are skipped at probability 0, so augmentations without them are
+// those of earlier versions.
 struct PhotometricAugmentation {
   double gamma_min = 0.7;  // out = 255 * (in / 255)^gamma, gamma log-uniform in [min, max]
   double gamma_max = 1.5;
@@ -83,6 +88,11 @@ struct PhotometricAugmentation {
   double contrast_probability = 0.5;
   double brightness_max = 30.0;  // additive offset, uniform in [-max, max]
   double brightness_probability = 0.5;
+  double exposure_min = 0.35;  // multiplicative gain (dusk to overexposed), log-uniform
+  double exposure_max = 1.6;
+  double exposure_probability = 0.0;
+  double vignette_max = 0.6;  // darkening at the corners, uniform in [0, max], ~ radius^2
+  double vignette_probability = 0.0;
   double blur_sigma_max = 1.5;  // Gaussian blur sigma, uniform in [min(0.5, max), max]
   double blur_probability = 0.3;
   double noise_sigma_max = 8.0;  // additive Gaussian noise sigma, uniform in [0, max]

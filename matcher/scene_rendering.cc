@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "matcher/portable_random.h"
 #include "matcher/procedural_texture.h"
 
 namespace loflat {
@@ -19,21 +20,7 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr double kNear = 0.05;  // metres; nearer surfaces are clipped
 constexpr double kFar = 1e4;
 constexpr int kMaxPairDraws = 200;
-
-// Portable draws (std:: distributions are implementation-defined).
-double Uniform01(std::mt19937& rng) {
-  const uint64_t hi = rng() >> 5, lo = rng() >> 6;
-  return (static_cast<double>(hi) * 67108864.0 + static_cast<double>(lo)) / 9007199254740992.0;
-}
-double Uniform(std::mt19937& rng, double lo, double hi) {
-  return lo + (hi - lo) * Uniform01(rng);
-}
-double LogUniform(std::mt19937& rng, double lo, double hi) {
-  return std::exp(Uniform(rng, std::log(lo), std::log(hi)));
-}
-int UniformInt(std::mt19937& rng, int lo, int hi) {  // inclusive
-  return std::min(hi, lo + static_cast<int>(std::floor(Uniform01(rng) * (hi - lo + 1.0))));
-}
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 void Require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument(what);
@@ -177,11 +164,45 @@ FaceProjection ProjectFace(const PlanarFace& f, const SceneCameraModel& cam) {
   return out;
 }
 
+// Whether a box of `boxes` blocks the segment from x (just off the surface) s_max along d.
+bool Shadowed(const std::vector<SceneBox>& boxes, const cv::Vec3d& x, const cv::Vec3d& d,
+              double s_max) {
+  constexpr double kSurfaceOffset = 1e-3;  // metres: the point's own box must not shadow it
+  for (const SceneBox& b : boxes) {
+    if (RayBoxEntry(b, x, d, kSurfaceOffset, s_max) < kInfinity) return true;
+  }
+  return false;
+}
+
+// Light reaching surface point x with normal n, seen from `eye`: ambient, then the sun and each
+// lamp where they are on the seen side (and, with shadows, not hidden by a box).
+double Irradiance(const Lighting& l, const std::vector<SceneBox>& boxes, const cv::Vec3d& x,
+                  const cv::Vec3d& n, const cv::Vec3d& eye) {
+  const double side = n.dot(eye - x) >= 0 ? 1.0 : -1.0;
+  double e = l.ambient;
+  const double sun_cos = side * n.dot(l.sun);
+  if (l.sun_strength > 0 && sun_cos > 0 && !(l.shadows && Shadowed(boxes, x, l.sun, kFar))) {
+    e += l.sun_strength * sun_cos;
+  }
+  for (const PointLight& lamp : l.lamps) {
+    const cv::Vec3d to = lamp.position - x;
+    const double dist = cv::norm(to);
+    if (dist < 1e-9) continue;
+    const double cosine = side * n.dot(to) / dist;
+    if (cosine <= 0 || (l.shadows && Shadowed(boxes, x, to / dist, dist))) continue;
+    const double r = dist / lamp.falloff;
+    e += lamp.intensity * cosine / (1 + r * r);
+  }
+  return e;
+}
+
 template <int C>
 void Shade(const std::vector<PlanarFace>& faces, const std::vector<FaceProjection>& proj,
            const std::vector<std::vector<cv::Mat>>& mip, const SceneCameraModel& cam,
-           const cv::Mat& face_id, const cv::Vec3f& horizon, const cv::Vec3f& zenith, int max_aniso,
-           cv::Mat& image) {
+           const cv::Mat& face_id, const cv::Mat& depth, const Lighting* lighting,
+           const std::vector<SceneBox>& boxes, const cv::Vec3f& horizon, const cv::Vec3f& zenith,
+           int max_aniso, cv::Mat& image) {
+  const cv::Vec3d eye = cam.Centre();
   const cv::Matx33d Rt_Kinv = cam.R.t() * cam.K.inv();
   float sky_h[C], sky_z[C];
   for (int c = 0; c < C; ++c) {
@@ -211,18 +232,29 @@ void Shade(const std::vector<PlanarFace>& faces, const std::vector<FaceProjectio
                          f.texels_per_metre * b + f.texture_offset.y, k * (H(0, 0) - a * H(2, 0)),
                          k * (H(1, 0) - b * H(2, 0)), k * (H(0, 1) - a * H(2, 1)),
                          k * (H(1, 1) - b * H(2, 1)), max_aniso, colour);
-        for (int c = 0; c < C; ++c) colour[c] *= static_cast<float>(f.shade);
+        double gain = f.shade;
+        if (lighting != nullptr) {
+          const cv::Vec3d x = eye + depth.at<float>(v, u) * (Rt_Kinv * cv::Vec3d(u, v, 1));
+          gain = f.albedo * Irradiance(*lighting, boxes, x, f.Normal(), eye);
+        }
+        for (int c = 0; c < C; ++c) colour[c] *= static_cast<float>(gain);
       }
       for (int c = 0; c < C; ++c) row[u * C + c] = cv::saturate_cast<uchar>(colour[c]);
     }
   }
 }
 
-// Faces of a cuboid with centre c, horizontal unit axes ex, ey and half sizes h. Side faces
-// carry upright textures that are not mirrored when seen from outside.
-enum CuboidFace { kPosX = 1, kNegX = 2, kPosY = 4, kNegY = 8, kTop = 16, kBottom = 32 };
-void AddCuboid(const cv::Vec3d& c, const cv::Vec3d& ex, const cv::Vec3d& ey, const cv::Vec3d& h,
-               int which, PlanarFace base, std::mt19937& rng, std::vector<PlanarFace>& faces) {
+bool ContainsCaseInsensitive(std::string text, const std::string& lower_word) {
+  std::transform(text.begin(), text.end(), text.begin(),
+                 [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
+  return text.find(lower_word) != std::string::npos;
+}
+
+}  // namespace
+
+void AppendCuboidFaces(const cv::Vec3d& c, const cv::Vec3d& ex, const cv::Vec3d& ey,
+                       const cv::Vec3d& h, int which, const PlanarFace& base, std::mt19937& rng,
+                       std::vector<PlanarFace>& faces) {
   const cv::Vec3d ez(0, 0, 1);
   const auto side = [&](const cv::Vec3d& n, double h_n, double h_t) {
     PlanarFace f = base;
@@ -251,13 +283,27 @@ void AddCuboid(const cv::Vec3d& c, const cv::Vec3d& ex, const cv::Vec3d& ey, con
   }
 }
 
-bool ContainsCaseInsensitive(std::string text, const std::string& lower_word) {
-  std::transform(text.begin(), text.end(), text.begin(),
-                 [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
-  return text.find(lower_word) != std::string::npos;
+double RayBoxEntry(const SceneBox& box, const cv::Vec3d& p, const cv::Vec3d& d, double s_min,
+                   double s_max) {
+  // Slab test in the box's frame (yaw about +z).
+  const double c = std::cos(box.yaw), sn = std::sin(box.yaw);
+  const cv::Vec3d q = p - box.centre;
+  const double lp[3] = {c * q[0] + sn * q[1], -sn * q[0] + c * q[1], q[2]};
+  const double ld[3] = {c * d[0] + sn * d[1], -sn * d[0] + c * d[1], d[2]};
+  double lo = s_min, hi = s_max;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(ld[k]) < 1e-15) {
+      if (std::abs(lp[k]) > box.half_size[k]) return kInfinity;
+      continue;
+    }
+    double a = (-box.half_size[k] - lp[k]) / ld[k], b = (box.half_size[k] - lp[k]) / ld[k];
+    if (a > b) std::swap(a, b);
+    lo = std::max(lo, a);
+    hi = std::min(hi, b);
+    if (lo > hi) return kInfinity;
+  }
+  return lo;
 }
-
-}  // namespace
 
 SceneCameraModel SceneCameraModel::Scaled(double factor) const {
   SceneCameraModel out = *this;
@@ -334,8 +380,12 @@ TexturePool LoadTexturePool(const std::vector<std::string>& files, bool grey,
 }
 
 PlanarWorld::PlanarWorld(std::vector<PlanarFace> faces, const std::vector<cv::Mat>& textures,
-                         std::vector<SceneBox> boxes)
-    : faces_(std::move(faces)), boxes_(std::move(boxes)) {
+                         std::vector<SceneBox> boxes, std::vector<PlanarFace> bounds,
+                         Lighting lighting)
+    : faces_(std::move(faces)),
+      boxes_(std::move(boxes)),
+      wall_planes_(std::move(bounds)),
+      lighting_(std::move(lighting)) {
   Require(!textures.empty(), "PlanarWorld: no texture");
   channels_ = textures[0].channels();
   for (const cv::Mat& t : textures) {
@@ -427,8 +477,16 @@ PlanarWorld PlanarWorld::Random(uint64_t seed, const WorldOptions& o, const Text
   const cv::Vec3d sun(std::cos(sun_el) * std::cos(sun_az), std::cos(sun_el) * std::sin(sun_az),
                       std::sin(sun_el));
   const double ambient = Uniform(rng, 0.45, 0.65);
+  world.lighting_.ambient = ambient;
+  world.lighting_.sun = sun;
+  world.lighting_.sun_strength = 1 - ambient;
   const auto shade = [&](const cv::Vec3d& n) {
     return (ambient + (1 - ambient) * std::abs(n.dot(sun))) * Uniform(rng, 0.9, 1.1);
+  };
+  // Each face's albedo is its shade over the sun's Lambertian term.
+  const auto set_shade = [&](PlanarFace& f) {
+    f.shade = shade(f.Normal());
+    f.albedo = f.shade / (ambient + (1 - ambient) * std::abs(f.Normal().dot(sun)));
   };
   // A face whose texture spans `width` metres `repeats` times (mirrored); width 0: a random
   // crop at a random texel density (boxes).
@@ -460,7 +518,7 @@ PlanarWorld PlanarWorld::Random(uint64_t seed, const WorldOptions& o, const Text
       f.origin = {-o.ground_half_size + i * tile, -o.ground_half_size + j * tile, 0};
       f.axis_u = {1, 0, 0};
       f.axis_v = {0, 1, 0};
-      f.shade = shade(f.Normal());
+      set_shade(f);
       world.faces_.push_back(f);
     }
   }
@@ -493,7 +551,7 @@ PlanarWorld PlanarWorld::Random(uint64_t seed, const WorldOptions& o, const Text
         f.axis_u = axis_u;
         f.axis_v = axis_v;
         f.origin = top_left + axis_u * (c * f.width) + axis_v * (r * f.height);
-        f.shade = shade(f.Normal());
+        set_shade(f);
         world.faces_.push_back(f);
       }
     }
@@ -512,7 +570,9 @@ PlanarWorld PlanarWorld::Random(uint64_t seed, const WorldOptions& o, const Text
       const cv::Vec3d half(sw / 2, depth / 2, sh / 2);
       PlanarFace sf = textured_face(true, 0, 0, 1);
       sf.shade = shade(ey);
-      AddCuboid(c, ex, ey, half, kPosX | kNegX | kPosY | kTop | kBottom, sf, rng, world.faces_);
+      sf.albedo = sf.shade / (ambient + (1 - ambient) * std::abs(ey.dot(sun)));
+      AppendCuboidFaces(c, ex, ey, half, kPosX | kNegX | kPosY | kTop | kBottom, sf, rng,
+                        world.faces_);
       world.boxes_.push_back({c, half, std::atan2(ex[1], ex[0])});
     }
   }
@@ -529,10 +589,8 @@ PlanarWorld PlanarWorld::Random(uint64_t seed, const WorldOptions& o, const Text
     const cv::Vec3d ex(std::cos(yaw), std::sin(yaw), 0), ey(-std::sin(yaw), std::cos(yaw), 0);
     const PlanarFace bf = textured_face(false, 0, 0, 1);
     const size_t first = world.faces_.size();
-    AddCuboid(c, ex, ey, half, kPosX | kNegX | kPosY | kNegY | kTop, bf, rng, world.faces_);
-    for (size_t k = first; k < world.faces_.size(); ++k) {
-      world.faces_[k].shade = shade(world.faces_[k].Normal());
-    }
+    AppendCuboidFaces(c, ex, ey, half, kPosX | kNegX | kPosY | kNegY | kTop, bf, rng, world.faces_);
+    for (size_t k = first; k < world.faces_.size(); ++k) set_shade(world.faces_[k]);
     world.boxes_.push_back({c, half, yaw});
   }
   return world;
@@ -592,11 +650,11 @@ RenderedView PlanarWorld::Render(const SceneCameraModel& cam, const RenderOption
   if (!options.shade) return view;
   view.image = cv::Mat(cam.size, channels_ == 1 ? CV_8UC1 : CV_8UC3);
   if (channels_ == 1) {
-    Shade<1>(faces_, proj, mip_, cam, view.face_id, sky_horizon_, sky_zenith_,
-             options.max_anisotropy, view.image);
+    Shade<1>(faces_, proj, mip_, cam, view.face_id, view.depth, options.lighting, boxes_,
+             sky_horizon_, sky_zenith_, options.max_anisotropy, view.image);
   } else {
-    Shade<3>(faces_, proj, mip_, cam, view.face_id, sky_horizon_, sky_zenith_,
-             options.max_anisotropy, view.image);
+    Shade<3>(faces_, proj, mip_, cam, view.face_id, view.depth, options.lighting, boxes_,
+             sky_horizon_, sky_zenith_, options.max_anisotropy, view.image);
   }
   return view;
 }
@@ -637,6 +695,10 @@ CameraPair SampleCameraPair(const PlanarWorld& world, const PairCameraOptions& o
   Require(o.min_scale > 0 && o.max_scale >= o.min_scale, "PairCameraOptions: bad scale range");
   Require(o.max_rotation_deg >= 0 && o.max_rotation_deg < 180,
           "PairCameraOptions: max_rotation_deg must be in [0, 180)");
+  Require(o.large_roll_probability >= 0 && o.large_roll_probability <= 1,
+          "PairCameraOptions: large_roll_probability must be in [0, 1]");
+  Require(o.target_extent >= 0 && o.target_z_max >= o.target_z_min,
+          "PairCameraOptions: need target_extent >= 0 and target_z_min <= target_z_max");
   const auto intrinsics = [&] {
     // One draw per statement: the order of draws inside one call's arguments is unspecified.
     const double f = Uniform(rng, o.focal_min, o.focal_max) * o.size.width;
@@ -649,10 +711,19 @@ CameraPair SampleCameraPair(const PlanarWorld& world, const PairCameraOptions& o
     return p + cv::Vec3d(x, y, z) * o.target_jitter;
   };
   const double max_roll = o.max_roll_deg * kPi / 180;
+  // No extra draw without large rolls, so such pairs stay those of earlier versions.
+  const auto roll = [&] {
+    if (o.large_roll_probability > 0 && Bernoulli(rng, o.large_roll_probability)) {
+      return Uniform(rng, -kPi, kPi);
+    }
+    return Uniform(rng, -max_roll, max_roll);
+  };
   RenderOptions depth_only;
   depth_only.shade = false;
   for (int draw = 0; draw < kMaxPairDraws; ++draw) {
-    const double tx = Uniform(rng, -2, 2), ty = Uniform(rng, -2, 2), tz = Uniform(rng, 0.3, 2.0);
+    const double tx = Uniform(rng, -o.target_extent, o.target_extent);
+    const double ty = Uniform(rng, -o.target_extent, o.target_extent);
+    const double tz = Uniform(rng, o.target_z_min, o.target_z_max);
     const cv::Vec3d target(tx, ty, tz);
     const double az0 = Uniform(rng, 0, 2 * kPi);
     const double delta =
@@ -665,8 +736,7 @@ CameraPair SampleCameraPair(const PlanarWorld& world, const PairCameraOptions& o
     const cv::Vec3d c1(tx + d1 * std::cos(az0 + delta), ty + d1 * std::sin(az0 + delta), h1);
     const cv::Matx33d K0 = intrinsics(), K1 = intrinsics();
     const cv::Vec3d t0 = jitter(target), t1 = jitter(target);
-    const double roll0 = Uniform(rng, -max_roll, max_roll),
-                 roll1 = Uniform(rng, -max_roll, max_roll);
+    const double roll0 = roll(), roll1 = roll();
     if (!world.IsFreeViewpoint(c0) || !world.IsFreeViewpoint(c1)) continue;
     CameraPair pair;
     pair.camera0 = SceneCameraModel::LookAt(K0, o.size, c0, t0, roll0);

@@ -57,7 +57,8 @@ struct PlanarFace {
   int texture = 0;  // index into the world's textures
   double texels_per_metre = 64;
   cv::Point2d texture_offset{0, 0};
-  double shade = 1.0;  // Lambertian brightness, the same from every viewpoint
+  double shade = 1.0;   // Lambertian brightness, the same from every viewpoint
+  double albedo = 1.0;  // reflectance where a Lighting is given (RenderOptions::lighting)
 
   cv::Vec3d Normal() const { return axis_u.cross(axis_v); }
 };
@@ -106,9 +107,29 @@ struct WorldOptions {
   bool grey = false;  // render CV_8UC1 (photographs are converted); else CV_8UC3
 };
 
+// A point light (a lamp): brightness intensity / (1 + (distance / falloff)^2) times the cosine.
+struct PointLight {
+  cv::Vec3d position{0, 0, 2};
+  double intensity = 1.0;
+  double falloff = 3.0;  // metres
+};
+
+// Explicit illumination, evaluated per pixel at the surface point, so it depends on the scene
+// and the lights but not on the viewpoint: ambient + sun + lamps, times the face's albedo. A
+// face is lit by a light on the side it is seen from; with `shadows`, a light hidden from the
+// point by a box of the world (PlanarWorld::boxes) does not reach it.
+struct Lighting {
+  double ambient = 0.55;
+  cv::Vec3d sun{0, 0, 1};  // unit direction towards the sun; zero for none
+  double sun_strength = 0.45;
+  std::vector<PointLight> lamps;
+  bool shadows = false;
+};
+
 struct RenderOptions {
-  int max_anisotropy = 4;  // texture samples along the footprint's major axis
-  bool shade = true;       // false: depth and face ids only (image left empty)
+  int max_anisotropy = 4;              // texture samples along the footprint's major axis
+  bool shade = true;                   // false: depth and face ids only (image left empty)
+  const Lighting* lighting = nullptr;  // null: each face's constant `shade`
 };
 
 struct RenderedView {
@@ -124,14 +145,19 @@ class PlanarWorld {
   // options or photographs of mixed types.
   static PlanarWorld Random(uint64_t seed, const WorldOptions& options, const TexturePool& pool);
 
-  // An explicit world (tests): faces, one texture per index (CV_8UC1 or CV_8UC3, one type),
-  // no obstacles unless `boxes` are given (they only affect IsFreeViewpoint).
+  // An explicit world: faces, one texture per index (CV_8UC1 or CV_8UC3, one type), solids
+  // `boxes` (viewpoints and shadows), `bounds` planes a viewpoint must stay on the origin's side
+  // of (walls, a ceiling), and the lighting its faces' `shade` was computed for.
   PlanarWorld(std::vector<PlanarFace> faces, const std::vector<cv::Mat>& textures,
-              std::vector<SceneBox> boxes = {});
+              std::vector<SceneBox> boxes = {}, std::vector<PlanarFace> bounds = {},
+              Lighting lighting = {});
 
   RenderedView Render(const SceneCameraModel& camera, const RenderOptions& options = {}) const;
 
   const std::vector<PlanarFace>& faces() const { return faces_; }
+  const std::vector<SceneBox>& boxes() const { return boxes_; }
+  // The lighting the faces' constant shades stand for (the sun of Random's worlds).
+  const Lighting& lighting() const { return lighting_; }
   int channels() const { return channels_; }
   // A camera centre here is outside every box (with `margin`), above the ground and inside
   // the walls (on the centre's side of each wall plane it lies in front of).
@@ -145,6 +171,7 @@ class PlanarWorld {
   std::vector<std::vector<cv::Mat>> mip_;  // per texture: level 0, 1, ... (pyrDown)
   std::vector<SceneBox> boxes_;
   std::vector<PlanarFace> wall_planes_;  // whole walls (their panels are faces)
+  Lighting lighting_;
   int channels_ = 3;
   cv::Vec3f sky_horizon_{235, 225, 215}, sky_zenith_{200, 150, 90};  // BGR
 };
@@ -155,6 +182,18 @@ double CovisibleFraction(const cv::Mat& depth0, const SceneCameraModel& camera0,
                          const cv::Mat& depth1, const SceneCameraModel& camera1,
                          double max_relative_difference = 0.2);
 
+// The faces of a cuboid with centre `c`, horizontal unit axes `ex`, `ey` and half sizes `h`
+// (the `which` mask of CuboidFace), appended to `faces` as copies of `base` with random texture
+// offsets. Side faces carry upright textures, not mirrored when seen from outside.
+enum CuboidFace { kPosX = 1, kNegX = 2, kPosY = 4, kNegY = 8, kTop = 16, kBottom = 32 };
+void AppendCuboidFaces(const cv::Vec3d& c, const cv::Vec3d& ex, const cv::Vec3d& ey,
+                       const cv::Vec3d& h, int which, const PlanarFace& base, std::mt19937& rng,
+                       std::vector<PlanarFace>& faces);
+
+// Where the first hit of the segment p + s d, s in (s_min, s_max), enters the box; +inf if none.
+double RayBoxEntry(const SceneBox& box, const cv::Vec3d& p, const cv::Vec3d& d, double s_min,
+                   double s_max);
+
 struct PairCameraOptions {
   cv::Size size{320, 240};
   double focal_min = 0.7, focal_max = 1.5;     // times the width
@@ -164,8 +203,13 @@ struct PairCameraOptions {
   double max_rotation_deg = 60;             // between the two orientations
   double min_scale = 0.6, max_scale = 1.6;  // distance ratio camera 1 / camera 0
   double max_roll_deg = 8;
+  // Per view, the chance that its roll is instead uniform in [-180, 180] degrees (photo
+  // collections hold portrait and upside-down views).
+  double large_roll_probability = 0;
   double target_jitter = 0.8;  // look-at point jitter (m)
-  double min_overlap = 0.3;    // CovisibleFraction both ways, at 1/4 resolution
+  // The orbit's centre: x, y uniform in +-target_extent, z in [target_z_min, target_z_max].
+  double target_extent = 2, target_z_min = 0.3, target_z_max = 2.0;
+  double min_overlap = 0.3;  // CovisibleFraction both ways, at 1/4 resolution
 };
 
 struct CameraPair {

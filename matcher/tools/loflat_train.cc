@@ -2,12 +2,47 @@
 // that resume exactly.
 #include <cstdio>
 #include <iostream>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "common/command_line.h"
 #include "matcher/cpu_allocator.h"
 #include "matcher/model_config.h"
 #include "matcher/threads.h"
 #include "matcher/training/trainer.h"
+
+namespace {
+
+// "room:0.2,plane:0.1" -> the kinds and their shares; throws UsageError naming a bad entry.
+std::vector<std::pair<loflat::SceneKind, double>> ParseMix(const std::string& text) {
+  std::vector<std::pair<loflat::SceneKind, double>> mix;
+  std::stringstream entries(text);
+  std::string entry;
+  double total = 0;
+  while (std::getline(entries, entry, ',')) {
+    const size_t colon = entry.find(':');
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument("no ':'");
+      size_t used = 0;
+      const double share = std::stod(entry.substr(colon + 1), &used);
+      if (used != entry.size() - colon - 1 || !(share >= 0 && share <= 1))
+        throw std::invalid_argument("share not in [0, 1]");
+      mix.emplace_back(loflat::ParseSceneKind(entry.substr(0, colon)), share);
+      total += share;
+    } catch (const std::exception& e) {
+      throw loflat::UsageError("--mix entry '" + entry + "': " + e.what() +
+                               " (expected KIND:SHARE, KIND one of courtyard, room, objects, "
+                               "plane)");
+    }
+  }
+  if (mix.empty()) throw loflat::UsageError("--mix is empty");
+  if (total > 1 + 1e-9) throw loflat::UsageError("--mix shares sum to more than 1");
+  return mix;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using loflat::OptionSpec;
@@ -34,7 +69,14 @@ int main(int argc, char** argv) {
        OptionSpec{"bf16", "", "bf16 autocast for the forward pass"},
        OptionSpec{"blas_threads", "N",
                   "OpenBLAS threads (default 1: its spinning threads stall LibTorch's)"},
-       OptionSpec{"scene_fraction", "F", "share of pairs from synthetic 3D scenes (default 0)"},
+       OptionSpec{"scene_fraction", "F", "share of pairs from synthetic courtyards (default 0)"},
+       OptionSpec{"mix", "KIND:F,...",
+                  "shares of synthetic scene kinds: courtyard, room, objects, plane (the rest "
+                  "homographic); replaces --scene_fraction"},
+       OptionSpec{"hard_cases", "",
+                  "in every source: rotations up to 180 degrees, relighting, exposure, vignetting"},
+       OptionSpec{"validate_only", "",
+                  "validate the --init weights (or the run's checkpoint) on every source and stop"},
        OptionSpec{"profile_steps", "N",
                   "time N steps from the loaded state (phases and operators); writes nothing"},
        OptionSpec{"profile_shapes", "", "with --profile_steps: operators by input shapes too"},
@@ -71,7 +113,15 @@ int main(int argc, char** argv) {
     o.validation_pairs = cl.GetInt("validation_pairs", o.validation_pairs, 1, 100000);
     o.seed = static_cast<uint64_t>(cl.GetInt("seed", 66, 0, 2147483647));
     o.bf16 = cl.Has("bf16");
-    o.scene_fraction = cl.GetDouble("scene_fraction", 0.0, 0.0, 1.0);
+    if (cl.Has("mix") && cl.Has("scene_fraction"))
+      throw loflat::UsageError("give --mix or --scene_fraction, not both");
+    if (cl.Has("scene_fraction")) {
+      o.scene_mix = {
+          {loflat::SceneKind::kCourtyard, cl.GetDouble("scene_fraction", 0.0, 0.0, 1.0)}};
+    }
+    if (cl.Has("mix")) o.scene_mix = ParseMix(cl.Get("mix"));
+    o.hard_cases = cl.Has("hard_cases");
+    o.validate_only = cl.Has("validate_only");
     o.profile_steps = cl.GetInt("profile_steps", 0, 1, 10000);
     o.profile_shapes = cl.Has("profile_shapes");
     loflat::ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));

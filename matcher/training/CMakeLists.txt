@@ -30,3 +30,10 @@ if(LOFLAT_BUILD_TESTS)
                              LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
   gtest_discover_tests(loflat_training_tests DISCOVERY_TIMEOUT 120)
 endif()
+
+add_executable(loflat_training_examples
+               ${CMAKE_CURRENT_SOURCE_DIR}/../tools/loflat_training_examples.cc)
+target_link_libraries(loflat_training_examples PRIVATE loflat_training loflat_common)
+loflat_link_openblas_first(loflat_training_examples)
+target_precompile_headers(loflat_training_examples REUSE_FROM loflat_matcher)
+install(TARGETS loflat_training_examples RUNTIME DESTINATION bin)

@@ -196,7 +196,9 @@ TEST(SceneDataset, SamplesArePureAndGeometricallyConsistent) {
   fs::remove_all(data);
 }
 
-TrainerOptions TinySceneRun(const fs::path& data, const fs::path& run, int64_t max_steps) {
+TrainerOptions TinySceneRun(const fs::path& data, const fs::path& run, int64_t max_steps,
+                            std::vector<std::pair<SceneKind, double>> mix = {
+                                {SceneKind::kCourtyard, 0.5}}) {
   TrainerOptions o;
   o.data_dir = data.string();
   o.run_dir = run.string();
@@ -208,7 +210,7 @@ TrainerOptions TinySceneRun(const fs::path& data, const fs::path& run, int64_t m
   o.max_steps = max_steps;
   o.validate_every = 1000;
   o.validation_pairs = 2;
-  o.scene_fraction = 0.5;
+  o.scene_mix = std::move(mix);
   return o;
 }
 
@@ -233,6 +235,42 @@ TEST(SceneDataset, TrainingWithScenesResumesExactly) {
   LoadWeights(*a, (straight / "last.safetensors").string());
   LoadWeights(*b, (resumed / "last.safetensors").string());
   const auto ta = NamedTensors(*a), tb = NamedTensors(*b);
+  double max_diff = 0;
+  for (const auto& [name, t] : ta) {
+    max_diff = std::max(max_diff, (t - tb.at(name)).abs().max().item<double>());
+  }
+  EXPECT_LT(max_diff, 1e-6);
+  for (const auto& dir : {data, straight, resumed}) fs::remove_all(dir);
+}
+
+TEST(SceneDataset, HardMixTrainingResumesExactlyAndValidatesEveryKind) {
+  const fs::path data = MakeDataFolder();
+  const fs::path straight = fs::temp_directory_path() / "loflat_mix_train_straight";
+  const fs::path resumed = fs::temp_directory_path() / "loflat_mix_train_resumed";
+  fs::remove_all(straight);
+  fs::remove_all(resumed);
+  const std::vector<std::pair<SceneKind, double>> mix = {{SceneKind::kCourtyard, 0.2},
+                                                         {SceneKind::kRoom, 0.2},
+                                                         {SceneKind::kObjects, 0.2},
+                                                         {SceneKind::kPlane, 0.2}};
+  TrainerOptions a = TinySceneRun(data, straight, 3, mix), b = TinySceneRun(data, resumed, 2, mix);
+  a.hard_cases = b.hard_cases = true;
+  Train(a);
+  Train(b);
+  b.max_steps = 3;
+  Train(b);
+  for (const char* log : {"scene_val.csv", "room_val.csv", "objects_val.csv", "plane_val.csv"}) {
+    ASSERT_TRUE(fs::exists(straight / log)) << log;
+    std::ifstream in(straight / log);
+    std::string header, row;
+    std::getline(in, header);
+    std::getline(in, row);
+    EXPECT_EQ(row.substr(0, 2), "3,") << log;
+  }
+  LoflatModel ma(ModelConfig::Preset("loflat-s")), mb(ModelConfig::Preset("loflat-s"));
+  LoadWeights(*ma, (straight / "last.safetensors").string());
+  LoadWeights(*mb, (resumed / "last.safetensors").string());
+  const auto ta = NamedTensors(*ma), tb = NamedTensors(*mb);
   double max_diff = 0;
   for (const auto& [name, t] : ta) {
     max_diff = std::max(max_diff, (t - tb.at(name)).abs().max().item<double>());

@@ -26,6 +26,14 @@ HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size) {
   return o;
 }
 
+HomographyDatasetOptions HardTrainingDataOptions(cv::Size size) {
+  HomographyDatasetOptions o = DefaultTrainingDataOptions(size);
+  o.sampling.large_rotation_probability = 0.15;
+  o.photometric.exposure_probability = 0.3;
+  o.photometric.vignette_probability = 0.3;
+  return o;
+}
+
 HomographyDataset::HomographyDataset(const std::string& root, DataSplit split,
                                      HomographyDatasetOptions options)
     : options_(std::move(options)) {

@@ -28,6 +28,10 @@ struct HomographyDatasetOptions {
 // invariant; upright photographs rarely rotate more), strong tilt, translation.
 HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size);
 
+// The defaults plus the hard cases: a chance of 0.15 that the rotation is anything up to 180
+// degrees, exposure (dusk to overexposed) and vignetting changes with probability 0.3 each.
+HomographyDatasetOptions HardTrainingDataOptions(cv::Size size);
+
 class HomographyDataset {
  public:
   // Loads every image under `root` (recursively: jpg, jpeg, png, bmp, ppm, pgm, tif, tiff) of

@@ -1,19 +1,32 @@
-// Training pairs from synthetic piecewise-planar scenes (matcher/scene_rendering.h): a random
-// world textured with crops of the training photographs, seen by two cameras with a wide
-// baseline, rendered directly at the training size with exact depth. Every sample is a pure
-// function of (seed, index), so a resumed run sees exactly the data it would have seen.
+// Training pairs from synthetic 3D scenes with exact depth, rendered directly at the training
+// size: courtyards (matcher/scene_rendering.h), indoor rooms (room_world.h), object rings
+// (object_world.h) and extreme views of planes (plane_world.h), textured with crops of the
+// training photographs. Every sample is a pure function of (seed, index), so a resumed run sees
+// exactly the data it would have seen.
 #pragma once
 
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "matcher/homography_pair.h"
+#include "matcher/object_world.h"
+#include "matcher/plane_world.h"
+#include "matcher/room_world.h"
 #include "matcher/scene_rendering.h"
 #include "matcher/training/depth_geometry.h"
 #include "matcher/training/homography_dataset.h"
 #include "matcher/training/photo_split.h"
 
 namespace loflat {
+
+enum class SceneKind { kCourtyard, kRoom, kObjects, kPlane };
+constexpr SceneKind kSceneKinds[] = {SceneKind::kCourtyard, SceneKind::kRoom, SceneKind::kObjects,
+                                     SceneKind::kPlane};
+// "courtyard", "room", "objects", "plane".
+const char* SceneKindName(SceneKind kind);
+// Throws std::invalid_argument for an unknown name.
+SceneKind ParseSceneKind(const std::string& name);
 
 struct SceneSample {
   cv::Mat image0, image1;  // CV_8UC1, the training size
@@ -28,13 +41,31 @@ struct SceneSample {
 DepthGeometry GeometryOf(const SceneSample& sample);
 
 struct SceneDatasetOptions {
-  WorldOptions world;         // grey is forced on
-  PairCameraOptions cameras;  // size is the training size
+  SceneKind kind = SceneKind::kCourtyard;
+  WorldOptions world;         // courtyards; grey is forced on
+  PairCameraOptions cameras;  // courtyards (rooms and object rings derive theirs); size is used
+  RoomOptions room;
+  ObjectWorldOptions objects;
+  PlanePairOptions plane;
   PhotometricAugmentation photometric;
+  // Per view, the chance of an in-plane roll uniform in [-180, 180] degrees.
+  double large_roll_probability = 0;
+  // The chance that view 1 is lit differently (another sun, ambient, lamp strengths).
+  double relight_probability = 0;
 };
 
-// Rotation up to 60 degrees, distance ratio 0.6-1.6, focal 0.7-1.5 x width, overlap >= 0.3.
+// Courtyards: rotation up to 60 degrees, distance ratio 0.6-1.6, focal 0.7-1.5 x width,
+// overlap >= 0.3, upright views, the same light in both.
 SceneDatasetOptions DefaultSceneDataOptions(cv::Size size);
+
+// The hard cases of `kind` at `size`: every view may be rolled (probability 0.15 each), view 1
+// relit with probability 0.5, exposure and vignetting changes on top of the usual photometric
+// ones; for planes tilts to 80 degrees and scale 0.25-4x.
+SceneDatasetOptions HardSceneDataOptions(SceneKind kind, cv::Size size);
+
+// `base` with its sun turned (elevation 15-75 degrees, azimuth up to 120 degrees away), its
+// ambient scaled by 0.7-1.3 and each lamp's intensity by 0.3-1.7.
+Lighting ChangedLighting(const Lighting& base, std::mt19937& rng);
 
 class SceneDataset {
  public:
@@ -49,6 +80,8 @@ class SceneDataset {
   SceneSample Sample(uint64_t seed, uint64_t index) const;
 
  private:
+  SceneSample SampleOnce(std::mt19937& rng) const;
+
   SceneDatasetOptions options_;
   TexturePool pool_;
 };

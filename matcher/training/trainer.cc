@@ -42,12 +42,11 @@ struct Batch {
   std::vector<std::unique_ptr<PairGeometry>> geometry;
 };
 
-// Where the pairs of a batch come from: homographic pairs, and with probability
-// scene_fraction per element (decided by (seed, element index) alone) synthetic scenes.
+// Where the pairs of a batch come from: synthetic scenes of each kind with their shares,
+// decided per element by (seed, element index) alone, and homographic pairs for the rest.
 struct DataSources {
   const HomographyDataset* homography = nullptr;
-  const SceneDataset* scene = nullptr;  // null: homographic pairs only
-  double scene_fraction = 0.0;
+  std::vector<std::pair<const SceneDataset*, double>> scenes;
 };
 
 // Uniform [0, 1) from (seed, index) by SplitMix64, independent of every other generator.
@@ -70,8 +69,20 @@ Batch MakeBatch(const DataSources& data, uint64_t seed, uint64_t first, int coun
   std::vector<torch::Tensor> i0, i1;
   for (int b = 0; b < count; ++b) {
     const uint64_t index = first + b;
-    if (data.scene != nullptr && ElementUniform(seed, index) < data.scene_fraction) {
-      const SceneSample s = data.scene->Sample(seed, index);
+    const SceneDataset* scene = nullptr;
+    if (!data.scenes.empty()) {
+      const double u = ElementUniform(seed, index);
+      double cumulative = 0;
+      for (const auto& [dataset, fraction] : data.scenes) {
+        cumulative += fraction;
+        if (u < cumulative) {
+          scene = dataset;
+          break;
+        }
+      }
+    }
+    if (scene != nullptr) {
+      const SceneSample s = scene->Sample(seed, index);
       i0.push_back(ToTensor(s.image0));
       i1.push_back(ToTensor(s.image1));
       batch.geometry.push_back(std::make_unique<DepthGeometry>(GeometryOf(s)));
@@ -207,6 +218,13 @@ Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int 
   }
   return v;
 }
+
+// A validation set: its name, its pairs and the CSV it is logged to.
+struct ValidationSource {
+  std::string name;
+  DataSources data;
+  std::string log_file;
+};
 
 struct RunState {
   int64_t step = 0;
@@ -367,25 +385,49 @@ double LearningRate(const TrainerOptions& o, int64_t step) {
 }
 
 void Train(const TrainerOptions& o) {
-  if (o.profile_steps <= 0) fs::create_directories(o.run_dir);
-  const HomographyDatasetOptions data_options = DefaultTrainingDataOptions(o.size);
+  if (o.profile_steps <= 0 && !o.validate_only) fs::create_directories(o.run_dir);
+  const HomographyDatasetOptions data_options =
+      o.hard_cases ? HardTrainingDataOptions(o.size) : DefaultTrainingDataOptions(o.size);
   const HomographyDataset train(o.data_dir, DataSplit::kTrain, data_options);
-  const HomographyDataset validation(o.data_dir, DataSplit::kValidation, data_options);
+  const HomographyDataset validation(o.data_dir, DataSplit::kValidation,
+                                     DefaultTrainingDataOptions(o.size));
   std::cerr << "loflat_train: " << train.source_count() << " training and "
             << validation.source_count() << " validation photographs from " << o.data_dir << '\n';
-  // Synthetic scenes only when asked for (they load the photographs a second time).
-  std::unique_ptr<SceneDataset> scene_train, scene_validation;
-  if (o.scene_fraction > 0) {
-    scene_train = std::make_unique<SceneDataset>(o.data_dir, DataSplit::kTrain,
-                                                 DefaultSceneDataOptions(o.size));
-    scene_validation = std::make_unique<SceneDataset>(o.data_dir, DataSplit::kValidation,
-                                                      DefaultSceneDataOptions(o.size));
-    std::cerr << "loflat_train: scene pairs for a fraction " << o.scene_fraction
-              << " of the batch elements\n";
+  // Synthetic scenes only where asked for (each loads the photographs again). Validation
+  // pairs of rooms, object rings and planes are always their hard cases, courtyards' the
+  // defaults, so that every run is validated on the same pairs.
+  std::vector<std::unique_ptr<SceneDataset>> scene_sets;
+  DataSources train_data{&train, {}};
+  std::vector<ValidationSource> sources = {{"homography", {&validation, {}}, "log.csv"}};
+  double mixed = 0;
+  for (const SceneKind kind : kSceneKinds) {
+    double fraction = 0;
+    for (const auto& [k, f] : o.scene_mix) fraction += k == kind ? f : 0.0;
+    if (fraction <= 0 && !o.validate_only) continue;
+    if (fraction > 0) {
+      const SceneDatasetOptions options = o.hard_cases ? HardSceneDataOptions(kind, o.size)
+                                          : kind == SceneKind::kCourtyard
+                                              ? DefaultSceneDataOptions(o.size)
+                                              : HardSceneDataOptions(kind, o.size);
+      scene_sets.push_back(std::make_unique<SceneDataset>(o.data_dir, DataSplit::kTrain, options));
+      train_data.scenes.emplace_back(scene_sets.back().get(), fraction);
+      mixed += fraction;
+    }
+    const SceneDatasetOptions validation_options = kind == SceneKind::kCourtyard
+                                                       ? DefaultSceneDataOptions(o.size)
+                                                       : HardSceneDataOptions(kind, o.size);
+    scene_sets.push_back(
+        std::make_unique<SceneDataset>(o.data_dir, DataSplit::kValidation, validation_options));
+    const std::string name = SceneKindName(kind);
+    sources.push_back({name,
+                       {&validation, {{scene_sets.back().get(), 1.0}}},
+                       kind == SceneKind::kCourtyard ? "scene_val.csv" : name + "_val.csv"});
   }
-  const DataSources train_data{&train, scene_train.get(), o.scene_fraction};
-  const DataSources validation_data{&validation, nullptr, 0.0};
-  const DataSources scene_validation_data{&validation, scene_validation.get(), 1.0};
+  if (mixed > 1 + 1e-9) throw std::runtime_error("the scene shares of the mix sum to more than 1");
+  if (mixed > 0) {
+    std::cerr << "loflat_train: scene pairs for a fraction " << mixed << " of the batch elements ("
+              << (o.hard_cases ? "hard cases" : "defaults") << ")\n";
+  }
 
   torch::manual_seed(o.seed);
   LoflatModel model(ModelConfig::Preset(o.config));
@@ -405,6 +447,18 @@ void Train(const TrainerOptions& o) {
 
   if (o.profile_steps > 0) {
     ProfileSteps(o, model, optimizer, train_data, state.step);
+    return;
+  }
+  if (o.validate_only) {
+    double f1_sum = 0;
+    for (const ValidationSource& source : sources) {
+      const Validation v = Validate(model, source.data, o.validation_pairs, o.batch);
+      f1_sum += v.f1;
+      std::cout << std::fixed << std::setprecision(3) << source.name << ": P " << v.precision
+                << " R " << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px << " px ("
+                << v.predicted << " matches in " << o.validation_pairs << " pairs)\n";
+    }
+    std::cout << "mean F1 " << f1_sum / sources.size() << '\n';
     return;
   }
 
@@ -435,27 +489,32 @@ void Train(const TrainerOptions& o) {
     window_seconds += step_seconds;
     ++window_steps;
 
-    Validation v, scene_v;
+    Validation v;
+    std::vector<Validation> scene_v;
     const bool validate = state.step % o.validate_every == 0 || state.step == last_step;
-    if (validate && scene_validation) {
-      // Kept out of log.csv (whose columns stay those of homography-only runs); model
-      // selection stays on the homographic validation so runs remain comparable.
-      scene_v = Validate(model, scene_validation_data, o.validation_pairs, o.batch);
-      const fs::path scene_log_path = fs::path(o.run_dir) / "scene_val.csv";
-      const bool new_scene_log = !fs::exists(scene_log_path);
-      std::ofstream scene_log(scene_log_path, std::ios::app);
-      if (new_scene_log) scene_log << "step,val_precision,val_recall,val_f1,val_epe_px\n";
-      scene_log << state.step << ',' << scene_v.precision << ',' << scene_v.recall << ','
-                << scene_v.f1 << ',' << scene_v.epe_px << '\n';
-    }
     if (validate) {
-      v = Validate(model, validation_data, o.validation_pairs, o.batch);
-      if (v.f1 > state.best_f1) {
-        state.best_f1 = v.f1;
+      // The homographic figures go to log.csv with the step; each scene kind to its own file.
+      // The best weights are those of the highest mean F1 over all sources.
+      v = Validate(model, sources[0].data, o.validation_pairs, o.batch);
+      double f1_sum = v.f1;
+      for (size_t i = 1; i < sources.size(); ++i) {
+        scene_v.push_back(Validate(model, sources[i].data, o.validation_pairs, o.batch));
+        const Validation& sv = scene_v.back();
+        f1_sum += sv.f1;
+        const fs::path scene_log_path = fs::path(o.run_dir) / sources[i].log_file;
+        const bool new_scene_log = !fs::exists(scene_log_path);
+        std::ofstream scene_log(scene_log_path, std::ios::app);
+        if (new_scene_log) scene_log << "step,val_precision,val_recall,val_f1,val_epe_px\n";
+        scene_log << state.step << ',' << sv.precision << ',' << sv.recall << ',' << sv.f1 << ','
+                  << sv.epe_px << '\n';
+      }
+      const double mean_f1 = f1_sum / sources.size();
+      if (mean_f1 > state.best_f1) {
+        state.best_f1 = mean_f1;
         SaveWeights(*model, (fs::path(o.run_dir) / "best.safetensors").string(),
                     {{"config", o.config},
                      {"step", std::to_string(state.step)},
-                     {"val_f1", std::to_string(v.f1)}});
+                     {"val_f1", std::to_string(mean_f1)}});
       }
     }
     log << state.step << ',' << state.elapsed_seconds << ',' << r.lr << ','
@@ -480,9 +539,10 @@ void Train(const TrainerOptions& o) {
       if (validate) {
         std::cerr << std::setprecision(3) << " | val P " << v.precision << " R " << v.recall
                   << " F1 " << v.f1 << " EPE " << v.epe_px << " px";
-        if (scene_validation) {
-          std::cerr << " | scene P " << scene_v.precision << " R " << scene_v.recall << " F1 "
-                    << scene_v.f1 << " EPE " << scene_v.epe_px << " px";
+        for (size_t i = 0; i < scene_v.size(); ++i) {
+          std::cerr << " | " << sources[i + 1].name << " P " << scene_v[i].precision << " R "
+                    << scene_v[i].recall << " F1 " << scene_v[i].f1 << " EPE " << scene_v[i].epe_px
+                    << " px";
         }
       }
       std::cerr << '\n';

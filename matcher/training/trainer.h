@@ -5,6 +5,10 @@
 
 #include <opencv2/core.hpp>
 #include <string>
+#include <utility>
+#include <vector>
+
+#include "matcher/training/scene_dataset.h"
 
 namespace loflat {
 
@@ -28,10 +32,17 @@ struct TrainerOptions {
   uint64_t seed = 66;
   int log_every = 10;
   bool bf16 = false;  // bf16 autocast for the forward pass
-  // Share of batch elements drawn from synthetic 3D scenes (scene_dataset.h) instead of
-  // homographic pairs, decided per element from (seed, element index); validated separately
-  // into run_dir/scene_val.csv. 0 leaves the data exactly as without scenes.
-  double scene_fraction = 0.0;
+  // Shares of batch elements drawn from synthetic 3D scenes of each kind (scene_dataset.h);
+  // the rest are homographic pairs. The source is decided per element from (seed, element
+  // index) over the kinds in kSceneKinds order, so {courtyard: F} is the data of earlier
+  // versions' scene_fraction F. Each kind is validated into run_dir/<kind>_val.csv
+  // (courtyards: scene_val.csv). Empty leaves the data exactly as without scenes.
+  std::vector<std::pair<SceneKind, double>> scene_mix;
+  // Rotations up to 180 degrees, relighting, exposure and vignetting in every source
+  // (HardTrainingDataOptions, HardSceneDataOptions).
+  bool hard_cases = false;
+  // Validate the loaded weights on every source, print and write nothing, and stop.
+  bool validate_only = false;
   // > 0: run this many steps from the loaded state (checkpoint or init), print per-phase times
   // and an operator profile, and write nothing (the run directory may not exist).
   int profile_steps = 0;

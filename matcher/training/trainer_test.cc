@@ -113,7 +113,7 @@ TEST(Trainer, ProfileStepsReportPhasesAndOperatorsAndWriteNothing) {
   TrainerOptions o = TinyRun(data, run, 4);
   o.profile_steps = 2;
   o.bf16 = true;
-  o.scene_fraction = 0.5;
+  o.scene_mix = {{SceneKind::kCourtyard, 0.5}};
   testing::internal::CaptureStdout();
   Train(o);
   const std::string out = testing::internal::GetCapturedStdout();

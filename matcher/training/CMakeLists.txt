@@ -1,5 +1,6 @@
 # matcher/training/: supervision, losses, data and the training loop.
-add_library(loflat_training depth_geometry.cc homography_dataset.cc losses.cc photo_split.cc
+add_library(loflat_training confidence_separation.cc depth_geometry.cc homography_dataset.cc losses.cc
+            photo_split.cc
             scene_dataset.cc supervision.cc trainer.cc)
 target_link_libraries(loflat_training PUBLIC loflat_matcher loflat_synthetic loflat_common)
 target_precompile_headers(loflat_training REUSE_FROM loflat_matcher)
@@ -19,7 +20,8 @@ target_link_libraries(loflat_plot_training PRIVATE loflat_training_plot loflat_c
 install(TARGETS loflat_plot_training RUNTIME DESTINATION bin)
 
 if(LOFLAT_BUILD_TESTS)
-  add_executable(loflat_training_tests depth_geometry_test.cc losses_test.cc photo_split_test.cc
+  add_executable(loflat_training_tests confidence_separation_test.cc depth_geometry_test.cc
+                 losses_test.cc photo_split_test.cc
                  supervision_test.cc
                  trainer_test.cc training_plot_test.cc)
   target_link_libraries(loflat_training_tests PRIVATE loflat_training loflat_training_plot GTest::gtest

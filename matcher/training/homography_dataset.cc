@@ -28,6 +28,8 @@ HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size) {
 
 HomographyDatasetOptions HardTrainingDataOptions(cv::Size size) {
   HomographyDatasetOptions o = DefaultTrainingDataOptions(size);
+  o.sampling.min_scale = 0.4;
+  o.sampling.max_scale = 2.5;
   o.sampling.large_rotation_probability = 0.15;
   o.photometric.exposure_probability = 0.3;
   o.photometric.vignette_probability = 0.3;

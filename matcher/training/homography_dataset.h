@@ -28,8 +28,9 @@ struct HomographyDatasetOptions {
 // invariant; upright photographs rarely rotate more), strong tilt, translation.
 HomographyDatasetOptions DefaultTrainingDataOptions(cv::Size size);
 
-// The defaults plus the hard cases: a chance of 0.15 that the rotation is anything up to 180
-// degrees, exposure (dusk to overexposed) and vignetting changes with probability 0.3 each.
+// The defaults plus the hard cases: scale 0.4-2.5x, a chance of 0.15 that the rotation is
+// anything up to 180 degrees, exposure (dusk to overexposed) and vignetting changes with
+// probability 0.3 each.
 HomographyDatasetOptions HardTrainingDataOptions(cv::Size size);
 
 class HomographyDataset {

@@ -97,6 +97,8 @@ SceneDatasetOptions DefaultSceneDataOptions(cv::Size size) {
 SceneDatasetOptions HardSceneDataOptions(SceneKind kind, cv::Size size) {
   SceneDatasetOptions o = DefaultSceneDataOptions(size);
   o.kind = kind;
+  o.cameras.min_scale = 0.4;  // courtyards: distance ratios to 2.5x
+  o.cameras.max_scale = 2.5;
   o.large_roll_probability = 0.15;
   o.relight_probability = 0.5;
   o.photometric.exposure_probability = 0.3;

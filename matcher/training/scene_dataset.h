@@ -60,7 +60,8 @@ SceneDatasetOptions DefaultSceneDataOptions(cv::Size size);
 
 // The hard cases of `kind` at `size`: every view may be rolled (probability 0.15 each), view 1
 // relit with probability 0.5, exposure and vignetting changes on top of the usual photometric
-// ones; for planes tilts to 80 degrees and scale 0.25-4x.
+// ones; for courtyards distance ratios 0.4-2.5, for planes tilts to 80 degrees and scale
+// 0.25-4x.
 SceneDatasetOptions HardSceneDataOptions(SceneKind kind, cv::Size size);
 
 // `base` with its sun turned (elevation 15-75 degrees, azimuth up to 120 degrees away), its

@@ -2,6 +2,7 @@
 
 #include <ATen/autocast_mode.h>
 #include <torch/torch.h>
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "matcher/cpu_allocator.h"
 #include "matcher/loflat_model.h"
 #include "matcher/op_profile.h"
+#include "matcher/training/confidence_separation.h"
 #include "matcher/training/homography_dataset.h"
 #include "matcher/training/losses.h"
 #include "matcher/training/scene_dataset.h"
@@ -179,6 +181,11 @@ StepLosses ForwardLosses(LoflatModel& model, const Batch& batch, bool bf16) {
 struct Validation {
   double precision = 0, recall = 0, f1 = 0, epe_px = 0;
   int64_t predicted = 0;
+  // How the coarse confidence separates right from wrong matches: the chance that a right
+  // match has the higher confidence of a (right, wrong) pair (ROC AUC), and the precision of
+  // the matches with confidence >= 0.5.
+  double confidence_auroc = 0, confident_precision = 0;
+  int64_t confident = 0;
 };
 
 // Coarse precision/recall (a prediction is correct when its refined image-1 point lies within
@@ -188,6 +195,7 @@ Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int 
   model->eval();
   int64_t correct = 0, predicted = 0, truth = 0;
   std::vector<double> errors;
+  std::vector<std::pair<double, bool>> scored;  // (confidence, right)
   for (int first = 0; first < pairs; first += batch_size) {
     const Batch batch =
         MakeBatch(data, kValidationSeed, first, std::min(batch_size, pairs - first));
@@ -202,7 +210,9 @@ Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int 
       const double err =
           (expected - out.mkpts1_f[m].to(torch::kFloat64).view({1, 2})).norm().item<double>();
       ++predicted;
-      if (std::isfinite(err) && err < 3.0) ++correct;
+      const bool right = std::isfinite(err) && err < 3.0;
+      if (right) ++correct;
+      scored.emplace_back(out.coarse.mconf[m].item<double>(), right);
       if (std::isfinite(err) && err < 8.0) errors.push_back(err);
     }
   }
@@ -212,6 +222,14 @@ Validation Validate(LoflatModel& model, const DataSources& data, int pairs, int 
   v.precision = predicted > 0 ? static_cast<double>(correct) / predicted : 0.0;
   v.recall = truth > 0 ? static_cast<double>(correct) / truth : 0.0;
   v.f1 = v.precision + v.recall > 0 ? 2 * v.precision * v.recall / (v.precision + v.recall) : 0.0;
+  v.confidence_auroc = RocAuc(scored);
+  int64_t confident_right = 0;
+  for (const auto& [confidence, right] : scored) {
+    if (confidence < 0.5) continue;
+    ++v.confident;
+    confident_right += right;
+  }
+  v.confident_precision = v.confident > 0 ? static_cast<double>(confident_right) / v.confident : 0;
   if (!errors.empty()) {
     std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
     v.epe_px = errors[errors.size() / 2];
@@ -456,7 +474,9 @@ void Train(const TrainerOptions& o) {
       f1_sum += v.f1;
       std::cout << std::fixed << std::setprecision(3) << source.name << ": P " << v.precision
                 << " R " << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px << " px ("
-                << v.predicted << " matches in " << o.validation_pairs << " pairs)\n";
+                << v.predicted << " matches in " << o.validation_pairs
+                << " pairs); confidence: ROC AUC " << v.confidence_auroc << ", precision "
+                << v.confident_precision << " of the " << v.confident << " >= 0.5\n";
     }
     std::cout << "mean F1 " << f1_sum / sources.size() << '\n';
     return;

@@ -204,7 +204,8 @@ TEST_P(FastPathPreset, WholePipelineGivesTheReferenceMatches) {
   EXPECT_LE(actual.coarse.size(), expected.coarse.size() + expected.coarse.size() / 100);
 }
 
-INSTANTIATE_TEST_SUITE_P(Presets, FastPathPreset, ::testing::Values("loflat", "loflat-s", "loftr"));
+INSTANTIATE_TEST_SUITE_P(Presets, FastPathPreset,
+                         ::testing::Values("loflat", "loflat-s", "loftr", "loftr-s"));
 
 TEST(GatherWindowsUnpadded, EqualsGatherWindows) {
   torch::manual_seed(13);

@@ -72,7 +72,8 @@ TEST_P(EndToEnd, HomographicPairThroughTheWholeModel) {
   EXPECT_LE(out.coarse.b_ids.max().item<int64_t>(), 1);
 }
 
-INSTANTIATE_TEST_SUITE_P(Presets, EndToEnd, ::testing::Values("loflat", "loflat-s", "loftr"));
+INSTANTIATE_TEST_SUITE_P(Presets, EndToEnd,
+                         ::testing::Values("loflat", "loflat-s", "loftr", "loftr-s"));
 
 // Pairs match from their images' coarse tokens (the fast path's per-image cache, zero-padded on
 // a padded pair); without those tokens PairMatcher runs the whole transformer on the pair. Both

@@ -55,6 +55,15 @@ ModelConfig LoflatSmallPreset() {
   return c;
 }
 
+// loflat-s with LoFTR's elu+1 linear attention in the coarse transformer (no focusing, no
+// depth-wise branch): the ablation of the paper's one change at the small size.
+ModelConfig LoftrSmallPreset() {
+  ModelConfig c = LoflatSmallPreset();
+  c.name = "loftr-s";
+  c.coarse.attention = AttentionType::kLinear;
+  return c;
+}
+
 void Require(bool condition, const std::string& config, const std::string& what) {
   if (!condition) throw std::invalid_argument("model config '" + config + "': " + what);
 }
@@ -95,6 +104,8 @@ ModelConfig ModelConfig::Preset(const std::string& name) {
     config = LoflatPreset();
   } else if (name == "loflat-s") {
     config = LoflatSmallPreset();
+  } else if (name == "loftr-s") {
+    config = LoftrSmallPreset();
   } else {
     std::ostringstream msg;
     msg << "unknown model config '" << name << "' (known:";
@@ -107,7 +118,7 @@ ModelConfig ModelConfig::Preset(const std::string& name) {
 }
 
 std::vector<std::string> ModelConfig::PresetNames() {
-  return {"loflat", "loflat-s", "loftr"};
+  return {"loflat", "loflat-s", "loftr", "loftr-s"};
 }
 
 std::string ToString(AttentionType type) {

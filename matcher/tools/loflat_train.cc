@@ -51,7 +51,7 @@ int main(int argc, char** argv) {
       {OptionSpec{"data", "DIR",
                   "photographs for homographic pairs (e.g. ../shared/data/textures)"},
        OptionSpec{"run_dir", "DIR", "checkpoints, log.csv, best/last weights; resumed if present"},
-       OptionSpec{"config", "NAME", "preset: loflat-s (default), loflat, loftr"},
+       OptionSpec{"config", "NAME", "preset: loflat-s (default), loflat, loftr, loftr-s"},
        OptionSpec{"init", "WEIGHTS",
                   "start from these weights (tensors new to the preset allowed)"},
        OptionSpec{"size", "WxH", "training image size, multiples of 8 (default 320x240)"},

@@ -13,7 +13,9 @@ struct ProcessResult {
 };
 
 // Runs argv[0] (looked up on PATH) with the given arguments, waits for it and returns its exit
-// status and output. If `log_path` is not empty the output is also appended to that file.
+// status and output. If `log_path` is not empty the output is also appended to that file. The
+// program is killed (SIGKILL) when the calling thread's process dies, so that no child outlives
+// a killed tool.
 // Throws std::runtime_error if the program cannot be started (e.g. not installed).
 ProcessResult RunProcess(const std::vector<std::string>& argv, const std::string& log_path = "");
 

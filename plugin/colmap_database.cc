@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 
 #include "plugin/camera_models.h"
@@ -21,9 +22,6 @@ namespace loflat {
 namespace {
 
 namespace fs = std::filesystem;
-
-// A short timeout: a second writer is reported as "locked" instead of making the tool hang.
-constexpr int kBusyTimeoutMs = 2000;
 
 // The COLMAP 3.8 schema, table by table in the order `colmap database_creator` creates them
 // (src/base/database.cc@3.8, Create*Table). Same tables, columns, types and constraints.
@@ -355,7 +353,8 @@ void ColmapDatabase::Fail(const std::string& what) const {
   throw DatabaseError(Quoted(path_) + ": " + what);
 }
 
-ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_missing) {
+ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_missing,
+                                    int busy_timeout_ms) {
   std::error_code ec;
   const fs::file_status status = fs::status(path, ec);
   bool is_new = false;
@@ -387,7 +386,7 @@ ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_miss
     const std::string message = raw != nullptr ? sqlite3_errmsg(raw) : sqlite3_errstr(rc);
     throw DatabaseError(Quoted(path) + " cannot be opened: " + message);
   }
-  sqlite3_busy_timeout(raw, kBusyTimeoutMs);
+  sqlite3_busy_timeout(raw, std::max(0, busy_timeout_ms));
 
   try {
     bool needs_schema = is_new;
@@ -564,6 +563,13 @@ bool ColmapDatabase::ExistsImage(image_t image_id) const {
     SqliteStatement stmt(db_, "SELECT 1 FROM images WHERE image_id = ?");
     stmt.BindInt64(1, image_id);
     return stmt.Step();
+  });
+}
+
+void ColmapDatabase::DeleteImage(image_t image_id) {
+  Guarded(path_, "deleting image " + std::to_string(image_id), [&] {
+    SqliteStatement stmt(db_, "DELETE FROM images WHERE image_id = ?");
+    stmt.BindInt64(1, image_id).Run();
   });
 }
 
@@ -842,6 +848,145 @@ void ColmapDatabase::ClearAllMatches() {
 
 void ColmapDatabase::Execute(const std::string& sql) {
   Guarded(path_, "executing SQL", [&] { SqliteExec(db_, sql); });
+}
+
+namespace {
+
+// Collects row faults of one database check, up to a limit, and counts the rest.
+class RowFaults {
+ public:
+  explicit RowFaults(size_t limit) : limit_(limit) {}
+  void Add(const std::string& fault) {
+    if (faults_.size() < limit_) faults_.push_back(fault);
+    ++count_;
+  }
+  bool empty() const { return count_ == 0; }
+  std::string Describe() const {
+    std::string text;
+    for (const std::string& fault : faults_) text += (text.empty() ? "" : "; ") + fault;
+    if (count_ > faults_.size())
+      text += "; and " + std::to_string(count_ - faults_.size()) + " more";
+    return text;
+  }
+
+ private:
+  size_t limit_;
+  size_t count_ = 0;
+  std::vector<std::string> faults_;
+};
+
+// Checks one matches or two_view_geometries row: owners, blob size and index ranges.
+void CheckPairRow(const std::string& table, uint64_t pair_id, int64_t rows, int64_t cols,
+                  const uint8_t* data, int64_t bytes, const std::map<image_t, std::string>& names,
+                  const std::map<image_t, int64_t>& keypoints, RowFaults& faults) {
+  const auto [a, b] = ImagesOfPair(pair_id);
+  const auto name_a = names.find(a), name_b = names.find(b);
+  const std::string pair = "pair " + std::to_string(pair_id) + " (images " + std::to_string(a) +
+                           (name_a != names.end() ? " '" + name_a->second + "'" : "") + ", " +
+                           std::to_string(b) +
+                           (name_b != names.end() ? " '" + name_b->second + "'" : "") + ")";
+  if (name_a == names.end() || name_b == names.end()) {
+    faults.Add("table " + table + ", " + pair + ": names an image that table images lacks");
+    return;
+  }
+  if (rows < 0 || (rows > 0 && cols != 2) || bytes != rows * cols * 4) {
+    faults.Add("table " + table + ", " + pair + ": rows=" + std::to_string(rows) +
+               " cols=" + std::to_string(cols) + " but the blob holds " + std::to_string(bytes) +
+               " bytes (expected rows x 2 uint32)");
+    return;
+  }
+  const auto count_a = keypoints.find(a), count_b = keypoints.find(b);
+  const int64_t num_a = count_a == keypoints.end() ? 0 : count_a->second;
+  const int64_t num_b = count_b == keypoints.end() ? 0 : count_b->second;
+  for (int64_t r = 0; r < rows; ++r) {
+    uint32_t ij[2];
+    std::memcpy(ij, data + r * 8, sizeof(ij));
+    if (ij[0] >= num_a || ij[1] >= num_b) {
+      faults.Add("table " + table + ", " + pair + ": row " + std::to_string(r) + " indexes (" +
+                 std::to_string(ij[0]) + ", " + std::to_string(ij[1]) + ") but the images have " +
+                 std::to_string(num_a) + " and " + std::to_string(num_b) + " keypoints");
+      return;
+    }
+  }
+}
+
+}  // namespace
+
+void ColmapDatabase::CheckRows(size_t limit) const {
+  Guarded(path_, "checking rows", [&] {
+    RowFaults faults(limit);
+    std::set<camera_t> cameras;
+    {
+      SqliteStatement stmt(db_, "SELECT camera_id FROM cameras");
+      while (stmt.Step()) cameras.insert(static_cast<camera_t>(stmt.ColumnInt64(0)));
+    }
+    std::map<image_t, std::string> names;
+    {
+      SqliteStatement stmt(db_, "SELECT image_id, name, camera_id FROM images");
+      while (stmt.Step()) {
+        const auto image = static_cast<image_t>(stmt.ColumnInt64(0));
+        names[image] = stmt.ColumnText(1);
+        const int64_t camera = stmt.ColumnInt64(2);
+        if (cameras.count(static_cast<camera_t>(camera)) == 0) {
+          faults.Add("table images, image " + std::to_string(image) + " '" + names[image] +
+                     "': camera_id " + std::to_string(camera) + " is not in table cameras");
+        }
+      }
+    }
+    std::map<image_t, int64_t> keypoints;
+    for (const char* table : {"keypoints", "descriptors"}) {
+      const bool is_keypoints = std::strcmp(table, "keypoints") == 0;
+      SqliteStatement stmt(db_,
+                           std::string("SELECT image_id, rows, cols, length(data) FROM ") + table);
+      while (stmt.Step()) {
+        const auto image = static_cast<image_t>(stmt.ColumnInt64(0));
+        const int64_t rows = stmt.ColumnInt64(1), cols = stmt.ColumnInt64(2);
+        const int64_t bytes = stmt.ColumnInt64(3);
+        const auto name = names.find(image);
+        const std::string who = "table " + std::string(table) + ", image " + std::to_string(image) +
+                                (name != names.end() ? " '" + name->second + "'" : "");
+        // Keypoints are float32 with 2, 4 or 6 columns; descriptors uint8 (COLMAP's SIFT: 128).
+        const int64_t value_bytes = is_keypoints ? 4 : 1;
+        const bool cols_ok = !is_keypoints || cols == 2 || cols == 4 || cols == 6 || rows == 0;
+        if (name == names.end()) {
+          faults.Add(who + ": no such image in table images");
+        } else if (rows < 0 || cols < 0 || !cols_ok || bytes != rows * cols * value_bytes) {
+          faults.Add(who + ": rows=" + std::to_string(rows) + " cols=" + std::to_string(cols) +
+                     " but the blob holds " + std::to_string(bytes) + " bytes (expected " +
+                     std::to_string(rows * cols * value_bytes) + ")");
+        } else if (is_keypoints) {
+          keypoints[image] = rows;
+        }
+      }
+    }
+    for (const char* table : {"matches", "two_view_geometries"}) {
+      SqliteStatement stmt(db_, std::string("SELECT pair_id, rows, cols, data FROM ") + table);
+      while (stmt.Step()) {
+        const auto* data = static_cast<const uint8_t*>(sqlite3_column_blob(stmt.get(), 3));
+        CheckPairRow(table, static_cast<uint64_t>(stmt.ColumnInt64(0)), stmt.ColumnInt64(1),
+                     stmt.ColumnInt64(2), data, stmt.ColumnBytes(3), names, keypoints, faults);
+      }
+    }
+    {
+      SqliteStatement stmt(db_,
+                           "SELECT pair_id, length(F), length(E), length(H) FROM "
+                           "two_view_geometries");
+      while (stmt.Step()) {
+        for (int column = 1; column <= 3; ++column) {
+          const int64_t bytes = stmt.ColumnInt64(column);
+          if (bytes != 0 && bytes != 72) {
+            faults.Add("table two_view_geometries, pair " + std::to_string(stmt.ColumnInt64(0)) +
+                       ": " + "FEH"[column - 1] + " holds " + std::to_string(bytes) +
+                       " bytes (expected 72 or none)");
+          }
+        }
+      }
+    }
+    if (!faults.empty()) {
+      Fail("damaged rows: " + faults.Describe() +
+           ". Nothing was changed; --overwrite rewrites the keypoints and matches");
+    }
+  });
 }
 
 }  // namespace loflat

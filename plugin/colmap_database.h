@@ -102,10 +102,13 @@ class ColmapDatabase {
   // created with COLMAP 3.8's schema when `create_if_missing`, and refused otherwise. An existing
   // file must be an SQLite database with the 3.8 tables and columns; a newer COLMAP schema (rigs,
   // frames, pose_priors tables; images without prior_qw) or a database that another process is
-  // writing (2 s busy timeout) is refused with a DatabaseError, and a refused file is never
-  // modified. Like COLMAP 3.8, an accepted database is switched to WAL, gets the F/E/H/qvec/tvec
-  // columns if it lacks them (databases of COLMAP < 3.5), and user_version 3800 if lower.
-  static ColmapDatabase Open(const std::string& path, bool create_if_missing);
+  // writing (for longer than `busy_timeout_ms`, which also bounds every later wait for SQLite's
+  // write lock) is refused with a DatabaseError, and a refused file is never modified. Like
+  // COLMAP 3.8, an accepted database is switched to WAL, gets the F/E/H/qvec/tvec columns if it
+  // lacks them (databases of COLMAP < 3.5), and user_version 3800 if lower.
+  static ColmapDatabase Open(const std::string& path, bool create_if_missing,
+                             int busy_timeout_ms = kDefaultBusyTimeoutMs);
+  static constexpr int kDefaultBusyTimeoutMs = 2000;
 
   ColmapDatabase(ColmapDatabase&& other) noexcept;
   ColmapDatabase& operator=(ColmapDatabase&& other) noexcept;
@@ -125,6 +128,8 @@ class ColmapDatabase {
   image_t AddImage(const ImageRow& image);
   std::vector<ImageRow> ReadImages() const;  // sorted by image_id
   bool ExistsImage(image_t image_id) const;
+  // Deletes an image row (its keypoints and descriptors go with it: ON DELETE CASCADE).
+  void DeleteImage(image_t image_id);
 
   // Keypoints: written as rows = N, cols = 2, float32 x, y (COLMAP's convention: the upper-left
   // pixel's centre is (0.5, 0.5)); an existing row is replaced. Reading accepts the 2, 4 and 6
@@ -164,6 +169,13 @@ class ColmapDatabase {
 
   // Deletes every matches and two_view_geometries row (--overwrite).
   void ClearAllMatches();
+
+  // Checks the rows that later work builds on, without changing them: images name an existing
+  // camera; keypoints and descriptors belong to an image and their blobs hold rows x cols
+  // values; matches and two_view_geometries rows belong to two images, hold rows x 2 uint32 and
+  // index within both images' keypoint counts; F/E/H are 72 bytes or empty. Throws DatabaseError
+  // naming the table and the image or pair of the first faults (at most `limit` listed).
+  void CheckRows(size_t limit = 5) const;
 
   // Runs SQL on this connection; errors become DatabaseError naming the path.
   void Execute(const std::string& sql);

@@ -124,10 +124,11 @@ PinholeIntrinsics IntrinsicsOf(const CameraRow& camera) {
   return k;
 }
 
-// Refuses to touch keypoints or matches that another tool wrote, unless --overwrite; with it,
-// clears everything this tool will rewrite. Runs before any work, in one transaction.
-void CheckOrClearExistingData(ColmapDatabase& db, const std::vector<ImageRow>& images,
-                              const std::string& fingerprint, bool overwrite) {
+// Why the existing keypoints and matches cannot be resumed from (another tool's rows, other
+// settings); empty if they can.
+std::vector<std::string> ExistingDataProblems(ColmapDatabase& db,
+                                              const std::vector<ImageRow>& images,
+                                              const std::string& fingerprint) {
   const auto settings = ReadSettings(db);
   const std::set<image_t> ours = ImagesWithMergerState(db);
   const std::set<uint64_t> done = ReadDonePairs(db);
@@ -159,8 +160,29 @@ void CheckOrClearExistingData(ColmapDatabase& db, const std::vector<ImageRow>& i
     problems.push_back("it was matched with other settings (" + previous->second + "; now " +
                        fingerprint + ")");
   }
-  if (problems.empty()) return;
+  return problems;
+}
+
+// The message of CheckRows, or "" if the rows are sound.
+std::string DamagedRows(const ColmapDatabase& db) {
+  try {
+    db.CheckRows();
+  } catch (const DatabaseError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Refuses to touch keypoints or matches that another tool wrote, or damaged rows, unless
+// --overwrite; with it, clears everything this tool will rewrite. Runs before any work, in one
+// transaction.
+void CheckOrClearExistingData(ColmapDatabase& db, const std::vector<ImageRow>& images,
+                              const std::string& fingerprint, bool overwrite) {
+  const std::vector<std::string> problems = ExistingDataProblems(db, images, fingerprint);
+  const std::string damaged = DamagedRows(db);
+  if (problems.empty() && damaged.empty()) return;
   if (!overwrite) {
+    if (!damaged.empty()) throw DatabaseError(damaged);
     std::string message = "database '" + db.path() + "': ";
     for (size_t i = 0; i < problems.size(); ++i) message += (i ? "; " : "") + problems[i];
     throw DatabaseError(message + ". Nothing was changed; pass --overwrite to replace them.");
@@ -168,10 +190,7 @@ void CheckOrClearExistingData(ColmapDatabase& db, const std::vector<ImageRow>& i
   auto transaction = db.BeginTransaction();
   CreateSideTables(db);
   db.ClearAllMatches();
-  for (const ImageRow& image : images) {
-    db.DeleteKeypoints(image.image_id);
-    db.DeleteDescriptors(image.image_id);
-  }
+  db.Execute("DELETE FROM keypoints; DELETE FROM descriptors;");
   db.Execute(
       "DELETE FROM loflat_pairs; DELETE FROM loflat_keypoint_cells; "
       "DELETE FROM loflat_settings;");
@@ -273,6 +292,18 @@ void VerifyWithColmap(ColmapDatabase& db, const std::vector<ImageRow>& images,
 }
 
 }  // namespace
+
+void CheckExistingData(ColmapDatabase& db, const std::vector<ImageRow>& images,
+                       const std::string& fingerprint, bool overwrite) {
+  if (overwrite) return;  // everything this tool rewrites is cleared first
+  const std::string damaged = DamagedRows(db);
+  if (!damaged.empty()) throw DatabaseError(damaged);
+  const std::vector<std::string> problems = ExistingDataProblems(db, images, fingerprint);
+  if (problems.empty()) return;
+  std::string message = "database '" + db.path() + "': ";
+  for (size_t i = 0; i < problems.size(); ++i) message += (i ? "; " : "") + problems[i];
+  throw DatabaseError(message + ". Nothing was changed; pass --overwrite to replace them.");
+}
 
 VerifyMode ParseVerifyMode(const std::string& text) {
   if (text == "builtin") return VerifyMode::kBuiltin;

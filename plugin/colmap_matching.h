@@ -51,6 +51,13 @@ struct ColmapMatchSummary {
          seconds_verification = 0, seconds_total = 0;
 };
 
+// The checks MatchIntoDatabase makes before writing, for a caller that must refuse before its
+// own writes: without `overwrite`, throws DatabaseError (naming the database, table and rows)
+// if the rows are damaged (ColmapDatabase::CheckRows), if `images` have keypoints or matches
+// another tool wrote, or if the database was matched with another `fingerprint`. Writes nothing.
+void CheckExistingData(ColmapDatabase& db, const std::vector<ImageRow>& images,
+                       const std::string& fingerprint, bool overwrite);
+
 // Matches every selected pair of the database's images with `source` (image i of the source is
 // database_images[i]) and writes keypoints, matches and two-view geometries. Throws
 // DatabaseError / std::runtime_error with a message naming the database or the fault; nothing

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -68,29 +69,38 @@ std::string JoinLimited(const std::vector<std::string>& items, size_t limit) {
 
 }  // namespace
 
-std::vector<std::string> FindImages(const std::string& dir) {
+ImageScan ScanImages(const std::string& dir) {
   std::error_code ec;
+  if (!fs::exists(dir, ec))
+    throw std::runtime_error("image folder " + Quoted(dir) + " does not exist");
   if (!fs::is_directory(dir, ec)) {
-    throw std::runtime_error("image folder " + Quoted(dir) + " does not exist or is not a folder");
+    throw std::runtime_error("image folder " + Quoted(dir) + " is not a directory");
   }
-  std::vector<std::string> names;
+  ImageScan scan;
   const fs::path root(dir);
-  for (fs::recursive_directory_iterator
-           it(root, fs::directory_options::follow_directory_symlink, ec),
-       end;
-       it != end; it.increment(ec)) {
+  // Without follow_directory_symlink the iterator never enters a linked folder.
+  for (fs::recursive_directory_iterator it(root, ec), end; it != end; it.increment(ec)) {
     if (ec) break;
+    const bool link = it->is_symlink(ec);
+    if (link && it->is_directory(ec)) {
+      ++scan.skipped_directory_links;
+      continue;
+    }
     if (it->is_regular_file(ec) && IsImageFile(it->path())) {
-      names.push_back(it->path().lexically_relative(root).generic_string());
+      scan.names.push_back(it->path().lexically_relative(root).generic_string());
     }
   }
   if (ec) throw std::runtime_error("cannot list image folder " + Quoted(dir) + ": " + ec.message());
-  if (names.empty()) {
+  if (scan.names.empty()) {
     throw std::runtime_error("image folder " + Quoted(dir) +
                              " holds no images (jpg jpeg png bmp tif tiff pgm ppm pnm webp)");
   }
-  std::sort(names.begin(), names.end());
-  return names;
+  std::sort(scan.names.begin(), scan.names.end());
+  return scan;
+}
+
+std::vector<std::string> FindImages(const std::string& dir) {
+  return ScanImages(dir).names;
 }
 
 ImageSize ReadImageSize(const std::string& path) {
@@ -100,6 +110,7 @@ ImageSize ReadImageSize(const std::string& path) {
     throw std::runtime_error("image " + Quoted(path) + " is not a regular file");
   }
   if (fs::file_size(path, ec) == 0) throw std::runtime_error("image " + Quoted(path) + " is empty");
+  CheckImageDataComplete(path);
   const int no_rotation = cv::IMREAD_IGNORE_ORIENTATION;
   if (const std::optional<ImageSize> header = JpegHeaderSize(path)) {
     // A 1/8-scale decode reads the whole entropy-coded stream at a fraction of the cost.
@@ -114,9 +125,12 @@ ImageSize ReadImageSize(const std::string& path) {
   return {image.cols, image.rows};
 }
 
-RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& image_dir,
-                                   const std::vector<std::string>& names,
-                                   const CameraOptions& options) {
+RegistrationPlan PlanRegistration(const std::vector<ImageRow>& listed,
+                                  const std::vector<camera_t>& camera_ids,
+                                  const std::string& image_dir,
+                                  const std::vector<std::string>& names,
+                                  const CameraOptions& options, bool drop_unusable,
+                                  const std::string& database_path) {
   const CameraModelInfo& model = CameraModelByName(options.model);
   if (!options.params.empty() && options.params.size() != model.num_params()) {
     throw std::invalid_argument("camera parameters: model " + model.name + " takes " +
@@ -132,29 +146,49 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
                              " does not exist or is not a folder");
   }
   const fs::path root(image_dir);
+  const std::string database = database_path.empty() ? "the database" : Quoted(database_path);
+  RegistrationPlan plan;
 
   // Images the database already lists are kept, but they must be there to be matched.
-  const std::vector<ImageRow> listed = database.ReadImages();
+  const std::set<camera_t> cameras_present(camera_ids.begin(), camera_ids.end());
   std::set<std::string> listed_names;
-  std::vector<std::string> missing;
+  std::vector<std::string> missing, cameraless, problems;
   for (const ImageRow& image : listed) {
+    const bool file_missing = !fs::is_regular_file(root / image.name, ec);
+    const bool camera_missing = cameras_present.count(image.camera_id) == 0;
+    if (drop_unusable && (file_missing || camera_missing)) {
+      plan.dropped.push_back(image);
+      continue;
+    }
+    if (file_missing) missing.push_back(Quoted(image.name));
+    if (camera_missing) {
+      cameraless.push_back(Quoted(image.name) + " (camera_id " + std::to_string(image.camera_id) +
+                           ")");
+    }
     listed_names.insert(image.name);
-    if (!fs::is_regular_file(root / image.name, ec)) missing.push_back(Quoted(image.name));
+    plan.kept.push_back(image);
   }
   if (!missing.empty()) {
-    throw std::runtime_error(std::to_string(missing.size()) + " image(s) listed in database " +
-                             Quoted(database.path()) + " are missing from " + Quoted(image_dir) +
-                             ": " + JoinLimited(missing, 10));
+    throw std::runtime_error(std::to_string(missing.size()) + " image(s) listed in " + database +
+                             " are missing from " + Quoted(image_dir) + ": " +
+                             JoinLimited(missing, 10) +
+                             "; nothing was written (--overwrite drops them)");
+  }
+  if (!cameraless.empty()) {
+    throw std::runtime_error(
+        "table images of " + database + ": " + std::to_string(cameraless.size()) +
+        " image(s) name a camera_id that table cameras lacks: " + JoinLimited(cameraless, 10) +
+        "; nothing was written (--overwrite registers them again)");
+  }
+  for (const ImageRow& image : plan.kept) {
+    try {
+      plan.sizes.emplace_back(image.name, ReadImageSize((root / image.name).string()));
+    } catch (const std::runtime_error& e) {
+      problems.push_back(e.what());
+    }
   }
 
   // Check every new file before writing anything.
-  struct NewImage {
-    std::string name;
-    ImageSize size;
-    std::string group;  // images of one group share a camera
-  };
-  std::vector<NewImage> new_images;
-  std::vector<std::string> problems;
   std::set<std::string> seen;
   for (const std::string& name : names) {
     if (listed_names.count(name) > 0 || !seen.insert(name).second) continue;
@@ -163,7 +197,7 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
       throw std::invalid_argument("image name " + Quoted(name) + " must be relative to " +
                                   Quoted(image_dir));
     }
-    NewImage image;
+    RegistrationPlan::NewImage image;
     image.name = name;
     try {
       image.size = ReadImageSize((root / relative).string());
@@ -182,7 +216,8 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
         image.group = "";
         break;
     }
-    new_images.push_back(std::move(image));
+    plan.sizes.emplace_back(name, image.size);
+    plan.added.push_back(std::move(image));
   }
   if (!problems.empty()) {
     throw std::runtime_error("cannot register " + std::to_string(problems.size()) +
@@ -190,17 +225,17 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
   }
 
   // Cameras: one per group, from its first image (as COLMAP's ImageReader); sizes must agree.
-  std::map<std::string, CameraRow> cameras;
+  std::map<std::string, size_t> camera_of_group;
   std::map<std::string, std::string> first_of_group;
-  for (const NewImage& image : new_images) {
-    auto it = cameras.find(image.group);
-    if (it != cameras.end()) {
-      if (it->second.width != image.size.width || it->second.height != image.size.height) {
+  for (const RegistrationPlan::NewImage& image : plan.added) {
+    auto it = camera_of_group.find(image.group);
+    if (it != camera_of_group.end()) {
+      const CameraRow& shared = plan.cameras[it->second].second;
+      if (shared.width != image.size.width || shared.height != image.size.height) {
         throw std::runtime_error(
-            "images " + Quoted(first_of_group[image.group]) + " (" +
-            std::to_string(it->second.width) + "x" + std::to_string(it->second.height) + ") and " +
-            Quoted(image.name) + " (" + std::to_string(image.size.width) + "x" +
-            std::to_string(image.size.height) +
+            "images " + Quoted(first_of_group[image.group]) + " (" + std::to_string(shared.width) +
+            "x" + std::to_string(shared.height) + ") and " + Quoted(image.name) + " (" +
+            std::to_string(image.size.width) + "x" + std::to_string(image.size.height) +
             ") cannot share a camera: their sizes differ (use one camera per image)");
       }
       continue;
@@ -213,24 +248,45 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
       camera.params = options.params;
       camera.prior_focal_length = true;
     } else {
+      const double max_side = static_cast<double>(std::max(image.size.width, image.size.height));
       const ExifFocal exif = ReadExifFocal((root / image.name).string());
-      const std::optional<double> focal =
-          FocalPixelsFromExif(exif, image.size.width, image.size.height);
+      std::optional<double> focal = FocalPixelsFromExif(exif, image.size.width, image.size.height);
+      if (focal && !(*focal >= options.min_exif_focal_factor * max_side &&
+                     *focal <= options.max_exif_focal_factor * max_side)) {
+        char note[256];
+        std::snprintf(note, sizeof(note),
+                      "image '%s': EXIF focal of %.0f px is %.1f x the image size, outside "
+                      "[%g, %g]; using the default %g x max(w, h) without a prior",
+                      image.name.c_str(), *focal, *focal / max_side, options.min_exif_focal_factor,
+                      options.max_exif_focal_factor, options.default_focal_factor);
+        plan.notes.push_back(note);
+        focal.reset();
+      }
       camera.prior_focal_length = focal.has_value();
-      const double f =
-          focal.value_or(options.default_focal_factor *
-                         static_cast<double>(std::max(image.size.width, image.size.height)));
+      const double f = focal.value_or(options.default_focal_factor * max_side);
       camera.params = InitialCameraParams(model, f, image.size.width, image.size.height);
     }
-    cameras.emplace(image.group, camera);
+    camera_of_group.emplace(image.group, plan.cameras.size());
+    plan.cameras.emplace_back(image.group, camera);
     first_of_group.emplace(image.group, image.name);
   }
+  return plan;
+}
 
+RegistrationSummary ApplyRegistration(ColmapDatabase& database, const RegistrationPlan& plan) {
   RegistrationSummary summary;
-  summary.existing_images = static_cast<int>(listed.size());
+  summary.existing_images = static_cast<int>(plan.kept.size());
+  if (plan.dropped.empty() && plan.added.empty()) return summary;
   ColmapDatabase::Transaction transaction = database.BeginTransaction();
+  for (const ImageRow& image : plan.dropped) {
+    database.DeleteKeypoints(image.image_id);
+    database.DeleteDescriptors(image.image_id);
+    database.DeleteImage(image.image_id);
+    ++summary.dropped_images;
+  }
+  std::map<std::string, CameraRow> cameras(plan.cameras.begin(), plan.cameras.end());
   std::map<std::string, camera_t> camera_ids;
-  for (const NewImage& image : new_images) {
+  for (const RegistrationPlan::NewImage& image : plan.added) {
     auto it = camera_ids.find(image.group);
     if (it == camera_ids.end()) {
       it = camera_ids.emplace(image.group, database.AddCamera(cameras.at(image.group))).first;
@@ -244,6 +300,16 @@ RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& 
   }
   transaction.Commit();
   return summary;
+}
+
+RegistrationSummary RegisterImages(ColmapDatabase& database, const std::string& image_dir,
+                                   const std::vector<std::string>& names,
+                                   const CameraOptions& options) {
+  std::vector<camera_t> camera_ids;
+  for (const CameraRow& camera : database.ReadCameras()) camera_ids.push_back(camera.camera_id);
+  const RegistrationPlan plan = PlanRegistration(database.ReadImages(), camera_ids, image_dir,
+                                                 names, options, false, database.path());
+  return ApplyRegistration(database, plan);
 }
 
 }  // namespace loflat

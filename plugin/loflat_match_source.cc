@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/image_files.h"
 #include "matcher/image_preprocess.h"
 #include "matcher/model_loading.h"
 
@@ -37,11 +38,12 @@ LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
   LoadedModel loaded = LoadModel(options_.weights, options_.config);
   weights_description_ =
       loaded.weights_path.empty() ? "random (no weights found)" : loaded.weights_path;
-  PairMatcherOptions matcher_options;
+  PairMatcherOptions& matcher_options = matcher_options_;
   matcher_options.resize_longer_side = options_.resize_longer_side;
   matcher_options.threshold = options_.threshold;
   matcher_options.refine_matches = options_.refine_matches;
   const std::string preset = loaded.model->config().name;
+  if (!(options_.max_upscale >= 1.0)) throw std::invalid_argument("max_upscale must be >= 1");
   matcher_ = std::make_unique<PairMatcher>(loaded.model, matcher_options);
   std::ostringstream fp;
   fp << "loflat config=" << preset << " weights=" << weights_description_
@@ -62,6 +64,51 @@ void LoflatMatchSource::SetImagePaths(std::vector<std::string> image_paths) {
   cached_bytes_ = 0;
 }
 
+int LoflatMatchSource::ResizeFor(const cv::Size& original) const {
+  const int requested = options_.resize_longer_side;
+  const double limit = options_.max_upscale * std::max(original.width, original.height);
+  if (requested <= 0 || requested <= limit) return requested;
+  return static_cast<int>(limit);
+}
+
+cv::Size LoflatMatchSource::ModelSize(const cv::Size& original) const {
+  return ModelInputSize(original, ResizeFor(original));
+}
+
+PairMemoryModel LoflatMatchSource::MemoryModel() const {
+  int64_t weight_bytes = 0;
+  for (const torch::Tensor& p : matcher_->model()->parameters()) {
+    weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
+  }
+  return MemoryModelOf(matcher_->model()->config(), weight_bytes, matcher_->fast_path() != nullptr,
+                       torch::get_num_threads());
+}
+
+void LoflatMatchSource::DeclareImageSizes(const std::vector<cv::Size>& sizes) {
+  std::ostringstream text;
+  text << " max_upscale=" << options_.max_upscale;
+  const std::string suffix = text.str();
+  const bool limited = std::any_of(sizes.begin(), sizes.end(), [&](const cv::Size& size) {
+    return ResizeFor(size) != options_.resize_longer_side;
+  });
+  const bool noted =
+      fingerprint_.size() >= suffix.size() &&
+      fingerprint_.compare(fingerprint_.size() - suffix.size(), suffix.size(), suffix) == 0;
+  if (limited && !noted) fingerprint_ += suffix;
+  if (!limited && noted) fingerprint_.resize(fingerprint_.size() - suffix.size());
+}
+
+PairMatcher& LoflatMatchSource::ExtractorFor(int resize) {
+  if (resize == options_.resize_longer_side) return *matcher_;
+  std::unique_ptr<PairMatcher>& extractor = reduced_extractors_[resize];
+  if (!extractor) {
+    PairMatcherOptions reduced = matcher_options_;
+    reduced.resize_longer_side = resize;
+    extractor = std::make_unique<PairMatcher>(matcher_->model(), reduced);
+  }
+  return *extractor;
+}
+
 const ImageFeatures& LoflatMatchSource::Features(int index) {
   if (index < 0 || index >= static_cast<int>(image_paths_.size())) {
     throw std::out_of_range("image index " + std::to_string(index) + " out of range");
@@ -72,8 +119,10 @@ const ImageFeatures& LoflatMatchSource::Features(int index) {
     return found->second.features;
   }
   const auto start = std::chrono::steady_clock::now();
+  CheckImageDataComplete(image_paths_[index]);
   const cv::Mat image = ReadGreyImage(image_paths_[index]);
-  ImageFeatures features = matcher_->Extract(image, image_paths_[index]);
+  ImageFeatures features =
+      ExtractorFor(ResizeFor(image.size())).Extract(image, image_paths_[index]);
   image_seconds_ += SecondsSince(start);
   ++features_computed_;
   pixel_scale_[index] = std::max(features.transform.scale_x(), features.transform.scale_y());
@@ -106,7 +155,7 @@ double LoflatMatchSource::PixelScale(int index) {
   if (found != pixel_scale_.end()) return found->second;
   // The resize factor needs only the image size, not the features.
   const cv::Mat image = ReadGreyImage(image_paths_.at(index));
-  const cv::Size model = ModelInputSize(image.size(), options_.resize_longer_side);
+  const cv::Size model = ModelSize(image.size());
   const double scale = std::max(static_cast<double>(image.cols) / model.width,
                                 static_cast<double>(image.rows) / model.height);
   pixel_scale_[index] = scale;

@@ -5,10 +5,13 @@
 
 #include <cstdint>
 #include <list>
+#include <map>
+#include <memory>
 #include <string>
 #include <unordered_map>
 #include <vector>
 
+#include "common/memory_budget.h"
 #include "matcher/pair_matcher.h"
 #include "plugin/pair_match_source.h"
 
@@ -22,6 +25,10 @@ struct LoflatSourceOptions {
   bool bidirectional = false;              // match (a, b) and (b, a) and take the union
   bool refine_matches = true;              // photometric sub-pixel refinement (match_refinement.h)
   int64_t cache_bytes = int64_t{3} << 30;  // backbone features kept in memory
+  // An image is enlarged at most this much: a smaller one is matched at max_upscale x its longer
+  // side instead of resize_longer_side (the features of a 12x upscale are no better, their
+  // memory is 144x).
+  double max_upscale = 2.0;
 };
 
 class LoflatMatchSource : public PairMatchSource {
@@ -32,6 +39,18 @@ class LoflatMatchSource : public PairMatchSource {
 
   // Replaces the image list (and forgets cached features), e.g. once the database is read.
   void SetImagePaths(std::vector<std::string> image_paths);
+
+  // The longer side an image of `original` size is matched at: resize_longer_side, but at most
+  // max_upscale x its own longer side.
+  int ResizeFor(const cv::Size& original) const;
+  // The model input size of an image (ModelInputSize at ResizeFor). Throws std::invalid_argument
+  // if the image is too small for the model.
+  cv::Size ModelSize(const cv::Size& original) const;
+  // What EstimatePairPeakBytes needs to know of this matcher.
+  PairMemoryModel MemoryModel() const;
+  // Records the sizes of the images to be matched: if the upscale limit changes any of them
+  // the fingerprint says so (a database matched without the limit is not resumed).
+  void DeclareImageSizes(const std::vector<cv::Size>& sizes);
 
   std::vector<PairMatch> Match(int a, int b) override;
   double PixelScale(int index) override;
@@ -51,7 +70,12 @@ class LoflatMatchSource : public PairMatchSource {
 
   std::vector<std::string> image_paths_;
   LoflatSourceOptions options_;
+  // The extractor for images matched at `resize` (ResizeFor): matcher_ or one made for it.
+  PairMatcher& ExtractorFor(int resize);
+
   std::unique_ptr<PairMatcher> matcher_;
+  PairMatcherOptions matcher_options_;
+  std::map<int, std::unique_ptr<PairMatcher>> reduced_extractors_;  // by resize
   std::string fingerprint_, weights_description_;
   // LRU: most recently used at the front.
   std::list<int> lru_;

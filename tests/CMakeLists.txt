@@ -39,3 +39,11 @@ loflat_cli_test(synth_bad_size 2 "size" ${SYNTH} ${NOWHERE} --size 0x5)
 add_test(NAME cli.demo_pair_match_and_picture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/demo_smoke.sh ${SYNTH} ${MATCH}
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
+
+# loflat_colmap_match under bad input and hostile conditions, from real photos (skipped without
+# ../shared/data): link loops, truncated JPEGs, absurd sizes, damaged rows, two writers, kills.
+add_test(NAME cli.colmap_match_robustness
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/colmap_match_robustness.sh
+                 $<TARGET_FILE:loflat_colmap_match> ${MATCH}
+                 ${CMAKE_CURRENT_BINARY_DIR}/robustness ${LOFLAT_SHARED_DIR})
+set_tests_properties(cli.colmap_match_robustness PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)

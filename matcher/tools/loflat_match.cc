@@ -4,10 +4,13 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "common/command_line.h"
+#include "common/image_files.h"
+#include "common/memory_budget.h"
 #include "matcher/match_visualization.h"
 #include "matcher/model_loading.h"
 #include "matcher/pair_matcher.h"
@@ -30,6 +33,44 @@ cv::Mat ReadColourForPicture(const std::string& path) {
   return image;
 }
 
+// Refuses a pair whose estimated peak memory exceeds the budget, naming the image that sets the
+// coarse grid and the --resize that would fit.
+void CheckMemoryBudget(PairMatcher& matcher, const cv::Mat& a, const std::string& name_a,
+                       const cv::Mat& b, const std::string& name_b, int64_t budget) {
+  int64_t weight_bytes = 0;
+  for (const torch::Tensor& p : matcher.model()->parameters()) {
+    weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
+  }
+  const PairMemoryModel model =
+      MemoryModelOf(matcher.model()->config(), weight_bytes, matcher.fast_path() != nullptr,
+                    torch::get_num_threads());
+  const auto bytes_at = [&](int resize) {
+    try {
+      const cv::Size sa = ModelInputSize(a.size(), resize), sb = ModelInputSize(b.size(), resize);
+      return EstimatePairPeakBytes(model, std::max(sa.height, sb.height) / 8,
+                                   std::max(sa.width, sb.width) / 8);
+    } catch (const std::invalid_argument&) {  // an image too small at this size
+      return std::numeric_limits<int64_t>::max();
+    }
+  };
+  const int resize = matcher.options().resize_longer_side;
+  ModelInputSize(a.size(), resize);  // an image too small for the model is refused as such
+  ModelInputSize(b.size(), resize);
+  const int64_t need = bytes_at(resize);
+  if (need <= budget) return;
+  const cv::Size sa = ModelInputSize(a.size(), resize), sb = ModelInputSize(b.size(), resize);
+  const bool a_larger = sa.area() >= sb.area();
+  const cv::Size larger = a_larger ? sa : sb;
+  const int longest = std::max({a.cols, a.rows, b.cols, b.rows});
+  const int fits = LargestFittingResize(bytes_at, resize > 0 ? resize : longest, budget);
+  throw std::runtime_error(
+      "matching image '" + (a_larger ? name_a : name_b) + "' at " + std::to_string(larger.width) +
+      "x" + std::to_string(larger.height) + " would need about " + FormatBytes(need) +
+      " (estimated pair peak), over the budget of " + FormatBytes(budget) + " (--max_memory_mb); " +
+      (fits > 0 ? "--resize " + std::to_string(fits) + " would fit"
+                : std::string("no --resize fits")));
+}
+
 int Run(const CommandLine& cl) {
   if (cl.positional().size() != 2) throw UsageError("expected two images, IMG_A and IMG_B");
   const std::string path_a = cl.positional()[0], path_b = cl.positional()[1];
@@ -39,7 +80,13 @@ int Run(const CommandLine& cl) {
   options.threshold = cl.GetDouble("threshold", -1.0, 0.0, 1.0);
   options.refine_matches = !cl.Has("no_refine");
 
+  const int64_t budget = cl.Has("max_memory_mb")
+                             ? int64_t{cl.GetInt("max_memory_mb", 0, 64, 1 << 30)} << 20
+                             : DefaultMemoryBudgetBytes();
+
   // Read both images before loading the model, so that a bad path fails fast.
+  CheckImageDataComplete(path_a);
+  CheckImageDataComplete(path_b);
   const cv::Mat image_a = ReadGreyImage(path_a), image_b = ReadGreyImage(path_b);
   LoadedModel loaded = LoadModel(cl.Get("weights"), cl.Get("config"));
   if (loaded.weights_path.empty()) {
@@ -48,6 +95,7 @@ int Run(const CommandLine& cl) {
               << loaded.model->config().name << "' weights: the matches are not meaningful\n";
   }
   PairMatcher matcher(loaded.model, options);
+  CheckMemoryBudget(matcher, image_a, path_a, image_b, path_b, budget);
 
   const auto start = std::chrono::steady_clock::now();
   const std::vector<PointMatch> matches =
@@ -98,7 +146,9 @@ int main(int argc, char** argv) {
        OptionSpec{"out", "FILE", "write 'x_a y_a x_b y_b confidence' lines here (default stdout)"},
        OptionSpec{"viz", "FILE.png", "write a side-by-side picture of the matches"},
        OptionSpec{"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
-       OptionSpec{"threads", "N", "intra-op threads (default: all cores)"}});
+       OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
+       OptionSpec{"max_memory_mb", "MB",
+                  "refuse a pair whose estimated peak exceeds this (default: 75% of memory)"}});
   return loflat::RunTool("loflat_match", cl, [&] {
     cl.Parse(argc, argv);
     if (cl.help_requested()) {

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -19,6 +20,7 @@
 #include <sstream>
 
 #include "common/command_line.h"
+#include "common/memory_budget.h"
 #include "matcher/model_loading.h"
 #include "matcher/pair_matcher.h"
 #include "matcher/threads.h"
@@ -74,8 +76,10 @@ class SiftBench : public BenchMatcher {
 class LoflatBench : public BenchMatcher {
  public:
   LoflatBench(const PairBenchmark& benchmark, LoadedModel loaded, PairMatcherOptions options,
-              size_t cache_images)
-      : description_("LoFLAT '" + loaded.model->config().name + "', " +
+              size_t cache_images, int64_t memory_budget)
+      : memory_budget_(memory_budget),
+        paths_(benchmark.image_paths),
+        description_("LoFLAT '" + loaded.model->config().name + "', " +
                      (loaded.weights_path.empty() ? "random weights" : loaded.weights_path) +
                      (options.refine_matches ? ", NCC-refined ends" : ", fine-stage ends")),
         matcher_(loaded.model, options),
@@ -88,10 +92,47 @@ class LoflatBench : public BenchMatcher {
   std::vector<PointMatch> Match(int i, int j) override {
     const ImageFeatures& a = cache_.Get(i, j);
     const ImageFeatures& b = cache_.Get(j, i);
+    CheckMemoryBudget(a, b, i, j);
     return matcher_.Match(a, b);
   }
 
  private:
+  // Refuses a pair whose estimated peak (from its padded coarse grid) exceeds the budget.
+  void CheckMemoryBudget(const ImageFeatures& a, const ImageFeatures& b, int i, int j) {
+    int64_t weight_bytes = 0;
+    for (const torch::Tensor& p : matcher_.model()->parameters()) {
+      weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
+    }
+    const PairMemoryModel model =
+        MemoryModelOf(matcher_.model()->config(), weight_bytes, matcher_.fast_path() != nullptr,
+                      torch::get_num_threads());
+    const auto bytes_at = [&](int resize) {
+      try {
+        const cv::Size sa = ModelInputSize(a.transform.original, resize);
+        const cv::Size sb = ModelInputSize(b.transform.original, resize);
+        return EstimatePairPeakBytes(model, std::max(sa.height, sb.height) / 8,
+                                     std::max(sa.width, sb.width) / 8);
+      } catch (const std::invalid_argument&) {  // an image too small at this size
+        return std::numeric_limits<int64_t>::max();
+      }
+    };
+    const int resize = matcher_.options().resize_longer_side;
+    const int64_t need = bytes_at(resize);
+    if (need <= memory_budget_) return;
+    const bool a_larger = a.transform.model.area() >= b.transform.model.area();
+    const int fits = LargestFittingResize(
+        bytes_at, resize > 0 ? resize : std::max(a.transform.model.width, a.transform.model.height),
+        memory_budget_);
+    throw std::runtime_error("matching image '" + (a_larger ? paths_[i] : paths_[j]) +
+                             "' would need about " + FormatBytes(need) +
+                             " (estimated pair peak), over the budget of " +
+                             FormatBytes(memory_budget_) + " (--max_memory_mb); " +
+                             (fits > 0 ? "--resize " + std::to_string(fits) + " would fit"
+                                       : std::string("no --resize fits")));
+  }
+
+  int64_t memory_budget_;
+  std::vector<std::string> paths_;
   std::string description_;
   PairMatcher matcher_;
   FeatureCache<ImageFeatures> cache_;
@@ -506,6 +547,9 @@ int Run(const CommandLine& cl) {
   const int max_pairs = cl.GetInt("max_pairs", 1 << 30, 1, 1 << 30);
   const int ransac_runs = cl.GetInt("ransac_runs", 1, 1, 1000);
   const int cache_images = cl.GetInt("cache_images", 50, 2, 100000);
+  const int64_t memory_budget = cl.Has("max_memory_mb")
+                                    ? int64_t{cl.GetInt("max_memory_mb", 0, 64, 1 << 30)} << 20
+                                    : DefaultMemoryBudgetBytes();
   const int threads = ConfigureTorchThreads(cl.GetInt("threads", 0, 0, 1024));
   cv::setNumThreads(threads);
 
@@ -546,8 +590,8 @@ int Run(const CommandLine& cl) {
     options.resize_longer_side = resize;
     options.threshold = threshold;
     options.refine_matches = !cl.Has("no_refine");
-    matchers.push_back(std::make_unique<LoflatBench>(benchmark, std::move(loaded), options,
-                                                     static_cast<size_t>(cache_images)));
+    matchers.push_back(std::make_unique<LoflatBench>(
+        benchmark, std::move(loaded), options, static_cast<size_t>(cache_images), memory_budget));
   }
   if (which != "loflat") {
     matchers.push_back(
@@ -611,7 +655,10 @@ int main(int argc, char** argv) {
        OptionSpec{"cache_images", "N",
                   "per-image features kept in memory (default 50; LoFLAT "
                   "at 840 px takes about 70 MB each)"},
-       OptionSpec{"threads", "N", "threads for LibTorch and OpenCV (default: all cores)"}});
+       OptionSpec{"threads", "N", "threads for LibTorch and OpenCV (default: all cores)"},
+       OptionSpec{"max_memory_mb", "MB",
+                  "refuse a LoFLAT pair whose estimated peak exceeds this (default: 75% of "
+                  "memory)"}});
   return loflat::RunTool(loflat::kProgram, cl, [&] {
     cl.Parse(argc, argv);
     if (cl.help_requested()) {

@@ -1,6 +1,9 @@
 #include "common/subprocess.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
@@ -48,6 +51,42 @@ TEST(Subprocess, AppendsToLog) {
   text << in.rdbuf();
   EXPECT_NE(text.str().find("$ echo first\nfirst\n[exit 0]"), std::string::npos) << text.str();
   EXPECT_NE(text.str().find("$ echo second\nsecond\n[exit 0]"), std::string::npos);
+}
+
+// True while `pid` runs (a zombie, dead but not yet reaped by its new parent, does not count).
+bool Running(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string pid_field, name, state;
+  return stat >> pid_field >> name >> state && state != "Z" && state != "X";
+}
+
+TEST(Subprocess, ChildDiesWithAKilledParent) {
+  const std::string pid_file =
+      testing::TempDir() + "/subprocess_child_" + std::to_string(::getpid());
+  std::remove(pid_file.c_str());
+  const pid_t parent = ::fork();
+  ASSERT_GE(parent, 0);
+  if (parent == 0) {
+    RunProcess({"sh", "-c", "echo $$ > '" + pid_file + "'; exec sleep 30"});
+    ::_exit(0);
+  }
+  pid_t child = 0;
+  for (int i = 0; i < 200 && child == 0; ++i) {
+    ::usleep(20000);
+    std::ifstream(pid_file) >> child;
+  }
+  ASSERT_GT(child, 0) << "the child never started";
+  EXPECT_TRUE(Running(child));
+  ::kill(parent, SIGKILL);
+  ::waitpid(parent, nullptr, 0);
+  bool gone = false;
+  for (int i = 0; i < 200 && !gone; ++i) {
+    gone = !Running(child);
+    if (!gone) ::usleep(10000);
+  }
+  EXPECT_TRUE(gone) << "child " << child << " outlived its killed parent";
+  if (!gone) ::kill(child, SIGKILL);
+  std::remove(pid_file.c_str());
 }
 
 TEST(Subprocess, CommandStringQuotes) {

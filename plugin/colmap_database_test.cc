@@ -768,3 +768,57 @@ TEST(ColmapDatabaseTest, ColmapMatchesImporterVerifiesOurMatches) {
 
 }  // namespace
 }  // namespace loflat
+
+namespace loflat {
+namespace {
+
+// The message of CheckRows after `damage` (SQL) on a small sound database, "" if none.
+std::string RowFaultAfter(const std::string& damage) {
+  TempDir dir;
+  ColmapDatabase db = ColmapDatabase::Open((dir / "db.db").string(), true);
+  FillSmall(db);
+  db.WriteMatches(1, 2, {{3, 4}, {5, 6}});
+  TwoViewGeometryRow g;
+  g.inliers = {{3, 4}};
+  g.config = kTwoViewUncalibrated;
+  db.WriteTwoViewGeometry(1, 2, g);
+  db.Execute("PRAGMA foreign_keys = OFF; " + damage);
+  try {
+    db.CheckRows();
+  } catch (const DatabaseError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ColmapDatabaseTest, CheckRowsNamesTheTableAndRowAtFault) {
+  EXPECT_EQ(RowFaultAfter(""), "");
+  const auto expect_fault = [](const std::string& damage, const std::string& expected) {
+    const std::string error = RowFaultAfter(damage);
+    EXPECT_NE(error.find(expected), std::string::npos) << damage << "\n" << error;
+    EXPECT_NE(error.find("damaged rows"), std::string::npos) << error;
+  };
+  expect_fault("UPDATE keypoints SET data = zeroblob(10) WHERE image_id = 2",
+               "table keypoints, image 2 'sub/b.png': rows=10 cols=2 but the blob holds 10 bytes");
+  expect_fault("UPDATE keypoints SET cols = 3 WHERE image_id = 1",
+               "image 1 'a.png': rows=10 cols=3");
+  expect_fault("UPDATE images SET camera_id = 999 WHERE image_id = 3",
+               "table images, image 3 'c.png': camera_id 999 is not in table cameras");
+  expect_fault("UPDATE matches SET rows = 99999",
+               "table matches, pair 2147483649 (images 1 'a.png', "
+               "2 'sub/b.png'): rows=99999 cols=2");
+  expect_fault("UPDATE matches SET data = X'FFFFFF7F' || substr(data, 5)",
+               "table matches, pair 2147483649 (images 1 'a.png', 2 'sub/b.png'): row 0 indexes "
+               "(2147483647, 4) but the images have 10 and 10 keypoints");
+  expect_fault(
+      "UPDATE two_view_geometries SET data = X'0000000014000000'",
+      "table two_view_geometries, pair 2147483649 (images 1 'a.png', 2 'sub/b.png'): row 0 "
+      "indexes (0, 20)");
+  expect_fault("UPDATE two_view_geometries SET F = zeroblob(8)", "F holds 8 bytes");
+  expect_fault("DELETE FROM images WHERE image_id = 2", "names an image that table images lacks");
+  expect_fault("INSERT INTO descriptors VALUES (1, 10, 128, zeroblob(100))",
+               "table descriptors, image 1 'a.png': rows=10 cols=128 but the blob holds 100 bytes");
+}
+
+}  // namespace
+}  // namespace loflat

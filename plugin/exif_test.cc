@@ -280,6 +280,26 @@ TEST(ExifTest, RegisterImagesUsesTheExifFocalAsAPrior) {
   EXPECT_EQ(cameras[1].params, (std::vector<double>{1.2 * 300, 100, 150, 0}));
 }
 
+// A 35 mm equivalent of 65535 (a placeholder some writers leave) is no prior: the default focal,
+// and a note naming the image.
+TEST(ExifTest, AbsurdExifFocalFallsBackToTheDefault) {
+  TempDir dir;
+  fs::create_directories(dir / "images");
+  const TiffWriter w(true);
+  WriteBytes(dir / "images/absurd.jpg",
+             JpegWithExif(640, 480, w.Build({}, {w.Short(0xA405, 65535)})));
+  WriteBytes(dir / "images/sane.jpg", JpegWithExif(640, 480, CameraExif(true, true)));
+  const RegistrationPlan plan = PlanRegistration({}, {}, (dir / "images").string(),
+                                                 {"absurd.jpg", "sane.jpg"}, CameraOptions());
+  ASSERT_EQ(plan.cameras.size(), 2u);
+  EXPECT_FALSE(plan.cameras[0].second.prior_focal_length);
+  EXPECT_EQ(plan.cameras[0].second.params, (std::vector<double>{1.2 * 640, 320, 240, 0}));
+  EXPECT_TRUE(plan.cameras[1].second.prior_focal_length);
+  ASSERT_EQ(plan.notes.size(), 1u);
+  EXPECT_NE(plan.notes[0].find("absurd.jpg"), std::string::npos) << plan.notes[0];
+  EXPECT_NE(plan.notes[0].find("using the default"), std::string::npos) << plan.notes[0];
+}
+
 bool HaveColmap() {
   return std::system("command -v colmap > /dev/null 2>&1") == 0;
 }

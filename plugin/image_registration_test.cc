@@ -224,3 +224,88 @@ TEST(RegisterImagesTest, WritesInOneTransaction) {
 
 }  // namespace
 }  // namespace loflat
+
+namespace loflat {
+namespace {
+
+TEST(ScanImagesTest, FolderLinksAreCountedNotFollowedFileLinksAreImages) {
+  TempDir dir;
+  WriteImage(dir / "images/a.png", 8, 8);
+  WriteImage(dir / "images/sub/b.png", 8, 8);
+  WriteImage(dir / "elsewhere/c.png", 8, 8);
+  fs::create_directory_symlink("..", dir / "images/sub/up");          // a loop through the parent
+  fs::create_directory_symlink(".", dir / "images/loop");             // a loop onto itself
+  fs::create_directory_symlink(dir / "images", dir / "images/self");  // absolute, same loop
+  fs::create_directory_symlink(dir / "elsewhere", dir / "images/other");
+  fs::create_symlink(dir / "elsewhere/c.png", dir / "images/c_link.png");
+  fs::create_symlink(dir / "nowhere.png", dir / "images/dangling.png");
+  const ImageScan scan = ScanImages(dir.images());
+  EXPECT_EQ(scan.names, (std::vector<std::string>{"a.png", "c_link.png", "sub/b.png"}));
+  EXPECT_EQ(scan.skipped_directory_links, 4);
+}
+
+TEST(ScanImagesTest, AFileIsNotADirectory) {
+  TempDir dir;
+  WriteImage(dir / "images/a.png", 8, 8);
+  const std::string error = ErrorOf([&] { ScanImages((dir / "images/a.png").string()); });
+  EXPECT_NE(error.find("a.png' is not a directory"), std::string::npos) << error;
+}
+
+TEST(ReadImageSizeTest, TruncatedJpegIsRefusedByName) {
+  TempDir dir;
+  WriteImage(dir / "whole.jpg", 320, 240);
+  std::ifstream in(dir / "whole.jpg", std::ios::binary);
+  std::vector<char> bytes(3072);
+  in.read(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  std::ofstream(dir / "images/cut.jpg", std::ios::binary).write(bytes.data(), in.gcount());
+  const std::string error = ErrorOf([&] { ReadImageSize((dir / "images/cut.jpg").string()); });
+  EXPECT_NE(error.find("cut.jpg"), std::string::npos) << error;
+  EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+}
+
+TEST(PlanRegistrationTest, WritesNothingAndDropsUnusableImagesOnlyWhenAsked) {
+  TempDir dir;
+  WriteImage(dir / "images/0.png", 64, 48);
+  WriteImage(dir / "images/1.png", 64, 48);
+  ColmapDatabase db = ColmapDatabase::Open((dir / "db.db").string(), true);
+  RegisterImages(db, dir.images(), {"0.png", "1.png"}, CameraOptions());
+  fs::remove(dir / "images/1.png");
+  WriteImage(dir / "images/2.png", 32, 24);
+  std::vector<camera_t> camera_ids;
+  for (const CameraRow& camera : db.ReadCameras()) camera_ids.push_back(camera.camera_id);
+  const std::vector<ImageRow> listed = db.ReadImages();
+
+  const std::string error = ErrorOf([&] {
+    PlanRegistration(listed, camera_ids, dir.images(), {"0.png", "2.png"}, CameraOptions(), false,
+                     db.path());
+  });
+  EXPECT_NE(error.find("'1.png'"), std::string::npos) << error;
+  EXPECT_NE(error.find("--overwrite"), std::string::npos) << error;
+
+  // A camera that is gone is a fault too; dropping takes both images out and adds 2.png.
+  std::vector<ImageRow> damaged = listed;
+  damaged[0].camera_id = 999;
+  const std::vector<ImageRow> cameraless = {damaged[0]};
+  EXPECT_NE(ErrorOf([&] {
+              PlanRegistration(cameraless, camera_ids, dir.images(), {}, CameraOptions(), false);
+            }).find("'0.png' (camera_id 999)"),
+            std::string::npos);
+  const RegistrationPlan plan = PlanRegistration(damaged, camera_ids, dir.images(),
+                                                 {"0.png", "2.png"}, CameraOptions(), true);
+  ASSERT_EQ(plan.dropped.size(), 2u);
+  EXPECT_TRUE(plan.kept.empty());
+  ASSERT_EQ(plan.added.size(), 2u);
+  EXPECT_EQ(plan.added[0].name, "0.png");
+  EXPECT_EQ(plan.sizes.size(), 2u);
+  EXPECT_EQ(db.ReadImages().size(), 2u);  // planning wrote nothing
+
+  const RegistrationSummary summary = ApplyRegistration(db, plan);
+  EXPECT_EQ(summary.dropped_images, 2);
+  EXPECT_EQ(summary.added_images, 2);
+  std::vector<std::string> names;
+  for (const ImageRow& image : db.ReadImages()) names.push_back(image.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"0.png", "2.png"}));
+}
+
+}  // namespace
+}  // namespace loflat

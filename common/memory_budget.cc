@@ -13,8 +13,8 @@ namespace {
 constexpr int64_t kFixedBytes = int64_t{256} << 20;
 // The weights, their folded inference copy and packed product operands.
 constexpr int64_t kWeightCopies = 4;
-// Live float32 maps per image and coarse cell, in units of one map of every stage: the measured
-// resident peaks of both presets are 3.5-3.6 of these; the margin keeps the estimate above them.
+// Live float32 maps per image and coarse cell, in units of one map of every stage: above what the
+// measured peaks of both presets need (README, loflat_colmap_match), with a margin.
 constexpr double kLiveMapsPerCell = 4.5;
 // Streamed matching: each thread's similarity slab, at least 64 rows, and its reductions.
 constexpr int64_t kSlabElements = int64_t{1} << 20;

@@ -287,11 +287,18 @@ int main(int argc, char** argv) {
                 << " symbolic link(s) to folders under '" << image_path
                 << "' (not followed, as COLMAP)\n";
     }
-    const bool database_existed = std::filesystem::exists(database_path);
+    // A 0-byte file (what `touch` or a run killed right after creating it leaves) is a new
+    // database that another run may be about to fill: lock it, then treat it as missing.
+    std::error_code ec;
+    const bool file_existed = std::filesystem::exists(database_path, ec);
+    const bool database_existed =
+        file_existed && !(std::filesystem::is_regular_file(database_path, ec) &&
+                          std::filesystem::file_size(database_path, ec) == 0);
     std::optional<FileLock> lock;
     std::optional<ColmapDatabase> database;
     std::vector<ImageRow> listed;
     std::vector<camera_t> camera_ids;
+    if (file_existed && !database_existed) lock.emplace(LockDatabase(database_path, wait));
     if (database_existed) {
       lock.emplace(LockDatabase(database_path, wait));
       database.emplace(ColmapDatabase::Open(database_path, false, busy_timeout_ms));
@@ -331,8 +338,10 @@ int main(int argc, char** argv) {
                       budget);
     if (database) CheckExistingData(*database, plan.kept, source.Fingerprint(), options.overwrite);
     if (!database) {
-      CreateEmptyFile(database_path);
-      lock.emplace(LockDatabase(database_path, wait));
+      if (!lock) {
+        CreateEmptyFile(database_path);
+        lock.emplace(LockDatabase(database_path, wait));
+      }
       database.emplace(ColmapDatabase::Open(database_path, true, busy_timeout_ms));
     }
 

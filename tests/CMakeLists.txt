@@ -44,6 +44,6 @@ add_test(NAME cli.demo_pair_match_and_picture
 # ../shared/data): link loops, truncated JPEGs, absurd sizes, damaged rows, two writers, kills.
 add_test(NAME cli.colmap_match_robustness
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/colmap_match_robustness.sh
-                 $<TARGET_FILE:loflat_colmap_match> ${MATCH}
+                 $<TARGET_FILE:loflat_colmap_match> ${MATCH} $<TARGET_FILE:loflat_eval_pairs>
                  ${CMAKE_CURRENT_BINARY_DIR}/robustness ${LOFLAT_SHARED_DIR})
 set_tests_properties(cli.colmap_match_robustness PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)

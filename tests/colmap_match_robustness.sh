@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# colmap_match_robustness.sh LOFLAT_COLMAP_MATCH LOFLAT_MATCH WORKDIR SHARED_DIR: bad input and
-# hostile conditions, built from real photos: folder link loops, a truncated JPEG, an absurd
-# --resize, refused pair lists, too small images, damaged rows of a database, two runs on one
-# database, a held lock, kill -9 during `--verify colmap`. Each refusal must exit with the code
-# the README gives, name the culprit, and leave an existing database byte for byte unchanged (or
-# create none). Exits 77 (skipped) without ../shared/data.
+# colmap_match_robustness.sh LOFLAT_COLMAP_MATCH LOFLAT_MATCH LOFLAT_EVAL_PAIRS WORKDIR SHARED_DIR:
+# bad input and hostile conditions, built from real photos: folder link loops, a truncated JPEG,
+# an absurd --resize and the memory budget, refused pair lists, too small images, damaged rows of
+# a database, two runs on one database, a held lock, kill -9 during `--verify colmap`. Each
+# refusal must exit with the code the README gives, name the culprit, and leave an existing
+# database byte for byte unchanged (or create none). Exits 77 (skipped) without ../shared/data.
 set -u
-tool=$1 match=$2 work=$3 shared=$4
+tool=$1 match=$2 eval_pairs=$3 work=$4 shared=$5
 photos=$shared/data/scenes/kermit/images
 [ -d "$photos" ] || { echo "skipped: no $photos"; exit 77; }
 rm -rf "$work" && mkdir -p "$work/imgs"
@@ -99,6 +99,18 @@ if [ "$status" -ne 1 ] || ! grep -Eq "a.jpg' at 1600x1200 would need .*--resize 
   fail "loflat_match_budget: exit $status: $output"
 else
   echo "ok   loflat_match_budget"
+fi
+
+graf=$shared/data/homography/graf
+if [ -d "$graf" ]; then
+  output=$(nice -n 5 "$eval_pairs" --homography "$graf" --matcher loflat --resize 640 --threads 2 \
+             --max_pairs 1 --max_memory_mb 400 2>&1)
+  status=$?
+  if [ "$status" -ne 1 ] || ! grep -Eq "img[12].png' would need about .* over the budget of 400 MiB .*--resize [0-9]+ would fit" <<<"$output"; then
+    fail "eval_pairs_budget: exit $status: $(tail -n 2 <<<"$output")"
+  else
+    echo "ok   eval_pairs_budget"
+  fi
 fi
 
 # --- 4. refusals before anything is written: new databases absent, existing ones unchanged ---

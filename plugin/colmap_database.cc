@@ -948,14 +948,14 @@ void ColmapDatabase::CheckRows(size_t limit) const {
         // Keypoints are float32 with 2, 4 or 6 columns; descriptors uint8 (COLMAP's SIFT: 128).
         const int64_t value_bytes = is_keypoints ? 4 : 1;
         const bool cols_ok = !is_keypoints || cols == 2 || cols == 4 || cols == 6 || rows == 0;
+        // Matches are checked against `rows` even when this blob is damaged: one fault, not two.
+        if (is_keypoints) keypoints[image] = rows;
         if (name == names.end()) {
           faults.Add(who + ": no such image in table images");
         } else if (rows < 0 || cols < 0 || !cols_ok || bytes != rows * cols * value_bytes) {
           faults.Add(who + ": rows=" + std::to_string(rows) + " cols=" + std::to_string(cols) +
                      " but the blob holds " + std::to_string(bytes) + " bytes (expected " +
                      std::to_string(rows * cols * value_bytes) + ")");
-        } else if (is_keypoints) {
-          keypoints[image] = rows;
         }
       }
     }

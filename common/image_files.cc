@@ -138,6 +138,10 @@ std::string ImageDataProblem(const uint8_t* data, size_t size) {
 }
 
 void CheckImageDataComplete(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    throw std::runtime_error("image '" + path + "' does not exist");
+  }
   std::ifstream file(path, std::ios::binary);
   if (!file) throw std::runtime_error("image '" + path + "' cannot be read");
   const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(file)),

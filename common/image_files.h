@@ -19,8 +19,8 @@ bool IsImageFile(const std::filesystem::path& path);
 // Other formats (and data with no known signature) give "": the decoder judges them.
 std::string ImageDataProblem(const uint8_t* data, size_t size);
 
-// Reads the file and throws std::runtime_error naming it if ImageDataProblem finds a fault (or
-// the file cannot be read). One sequential read, no decoding.
+// Reads the file and throws std::runtime_error naming it if ImageDataProblem finds a fault, or
+// if it does not exist or cannot be read. One sequential read, no decoding.
 void CheckImageDataComplete(const std::string& path);
 
 }  // namespace loflat

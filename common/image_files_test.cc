@@ -91,7 +91,12 @@ TEST(ImageData, CheckNamesTheFile) {
       .write(reinterpret_cast<const char*>(jpeg.data()), static_cast<std::streamsize>(jpeg.size()));
   EXPECT_NO_THROW(CheckImageDataComplete(path));
   std::remove(path.c_str());
-  EXPECT_THROW(CheckImageDataComplete(path), std::runtime_error);
+  try {
+    CheckImageDataComplete(path);
+    FAIL() << "expected an exception";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("does not exist"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

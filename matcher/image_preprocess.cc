@@ -6,6 +6,8 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "common/image_files.h"
+
 namespace loflat {
 namespace {
 
@@ -111,6 +113,8 @@ cv::Mat ReadGreyImage(const std::string& path) {
   if (std::filesystem::file_size(path, ec) == 0) {
     throw std::runtime_error("image '" + path + "' is empty (0 bytes)");
   }
+  // Decoders accept truncated JPEGs with a warning only; refuse them by name.
+  CheckImageDataComplete(path);
   // Pixels as stored, EXIF orientation ignored: COLMAP measures sizes and keypoints that way.
   cv::Mat image = cv::imread(path, cv::IMREAD_GRAYSCALE | cv::IMREAD_IGNORE_ORIENTATION);
   if (image.empty()) throw std::runtime_error("image '" + path + "' cannot be decoded");

@@ -92,8 +92,19 @@ TEST(ReadGreyImage, ErrorsNameTheFile) {
   std::ofstream(empty).close();
   std::ofstream(garbage) << "this is not an image";
   cv::imwrite(good, cv::Mat(40, 48, CV_8UC3, cv::Scalar(1, 2, 3)));
-  for (const auto& [path, words] :
-       {std::pair{missing, "does not exist"}, {empty, "empty"}, {garbage, "cannot be decoded"}}) {
+  // The first half of a JPEG: decoders return an image and only warn.
+  const std::string cut = (dir / "cut.jpg").string();
+  cv::Mat noise(64, 64, CV_8UC1);
+  cv::randu(noise, 0, 255);
+  std::vector<uchar> jpeg;
+  cv::imencode(".jpg", noise, jpeg);
+  std::ofstream(cut, std::ios::binary)
+      .write(reinterpret_cast<const char*>(jpeg.data()),
+             static_cast<std::streamsize>(jpeg.size() / 2));
+  for (const auto& [path, words] : {std::pair{missing, "does not exist"},
+                                    {empty, "empty"},
+                                    {garbage, "cannot be decoded"},
+                                    {cut, "truncated"}}) {
     try {
       ReadGreyImage(path);
       FAIL() << path << " must be refused";

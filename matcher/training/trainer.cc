@@ -423,11 +423,11 @@ void Train(const TrainerOptions& o) {
     for (const auto& [k, f] : o.scene_mix) fraction += k == kind ? f : 0.0;
     if (fraction <= 0 && !o.validate_only) continue;
     if (fraction > 0) {
-      const SceneDatasetOptions options = o.hard_cases ? HardSceneDataOptions(kind, o.size)
-                                          : kind == SceneKind::kCourtyard
-                                              ? DefaultSceneDataOptions(o.size)
-                                              : HardSceneDataOptions(kind, o.size);
-      scene_sets.push_back(std::make_unique<SceneDataset>(o.data_dir, DataSplit::kTrain, options));
+      // Courtyards keep their defaults unless --hard_cases; the other kinds exist for them.
+      const bool hard = o.hard_cases || kind != SceneKind::kCourtyard;
+      scene_sets.push_back(std::make_unique<SceneDataset>(
+          o.data_dir, DataSplit::kTrain,
+          hard ? HardSceneDataOptions(kind, o.size) : DefaultSceneDataOptions(o.size)));
       train_data.scenes.emplace_back(scene_sets.back().get(), fraction);
       mixed += fraction;
     }

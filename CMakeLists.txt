@@ -19,20 +19,15 @@ find_package(Threads REQUIRED)
 # ATen's at::parallel_for is inline OpenMP code: without -fopenmp it compiles to a serial loop.
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 
-# LibTorch's fp32 GEMM is ~5x slower on ATLAS than on OpenBLAS, and ATLAS libraries pulled in by
-# other dependencies (Ceres) shadow OpenBLAS symbols. Every binary that runs LibTorch links
-# OpenBLAS first (see loflat_link_openblas_first).
+# OpenBLAS, linked first by every binary that runs LibTorch (cmake/loflat_targets.cmake).
 find_library(LOFLAT_OPENBLAS NAMES libopenblas.so.0 openblas
              PATHS /usr/lib/x86_64-linux-gnu/openblas-pthread /usr/lib/x86_64-linux-gnu)
 if(NOT LOFLAT_OPENBLAS)
   message(FATAL_ERROR "OpenBLAS not found: run scripts/install_deps.sh")
 endif()
-function(loflat_link_openblas_first target)
-  target_link_libraries(${target} PRIVATE "-Wl,--no-as-needed" ${LOFLAT_OPENBLAS} "-Wl,--as-needed")
-endfunction()
 
 # oneDNN, which LibTorch links itself: its bf16 x bf16 -> float32 GEMM for the coarse similarity
-# (matcher/matrix_product.h). Exported by libdnnl2 (a dependency of libtorch1.13), so the -dev
+# (kernels/matrix_product.h). Exported by libdnnl2 (a dependency of libtorch1.13), so the -dev
 # package is not needed.
 find_library(LOFLAT_DNNL NAMES libdnnl.so.2 dnnl)
 if(NOT LOFLAT_DNNL)
@@ -53,10 +48,20 @@ if(LOFLAT_BUILD_TESTS)
   include(GoogleTest)
 endif()
 
+# Every executable lands in build/bin, where the tools find each other.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+include(cmake/loflat_targets.cmake)
+
+# Layers, each depending only on those above it.
 add_subdirectory(common)
-add_subdirectory(matcher)
-add_subdirectory(plugin)
-add_subdirectory(reconstruction)
+add_subdirectory(kernels)
+add_subdirectory(model)
+add_subdirectory(inference)
+add_subdirectory(synthetic)
+add_subdirectory(training)
+add_subdirectory(colmap)
+add_subdirectory(evaluation)
+add_subdirectory(sfm)
 if(LOFLAT_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -22,7 +22,7 @@ struct PairMemoryModel {
   int threads = 1;
 };
 
-// The widths of a model config (matcher/model_config.h's ModelConfig; a template so that common/
+// The widths of a model config (model/model_config.h's ModelConfig; a template so that common/
 // needs no LibTorch), with its weights' size and how pairs are matched.
 template <typename Config>
 PairMemoryModel MemoryModelOf(const Config& config, int64_t weight_bytes, bool streamed_matching,

@@ -1,6 +1,6 @@
 // Normalised cross-correlation of a warped patch: the sub-pixel search that both the two-view
-// match refinement (matcher/match_refinement.h) and the multi-view track refinement
-// (reconstruction/track_refinement.h) run. The caller decides the warp (the offset of each patch
+// match refinement (inference/match_refinement.h) and the multi-view track refinement
+// (sfm/track_refinement.h) run. The caller decides the warp (the offset of each patch
 // sample from the patch centre in the target image); this finds where the patch fits best.
 //
 // Coordinates have pixel centres at integers; images are single-channel CV_8U or CV_32F.

@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
-# The README's speed table: loflat_bench for both presets at 640x480 (2 and 1 threads), 840x840
-# and 1600x1200, and the bf16-vs-fp32 agreement with the shipped weights. Writes one text file
-# per run into OUT (default build/bench) and prints the per-pair summaries.
+# Raw loflat_bench runs beyond docs/performance.md's (scripts/performance_report.sh writes that):
+# both presets on every path at 640x480 (2 and 1 threads), 840x840 and 1600x1200, and the
+# bf16-vs-fp32 agreement with the shipped weights. Writes one text file per run into OUT
+# (default build/bench) and prints the per-pair summaries.
 # Run alone: other processes on the cores change every figure.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bench=${LOFLAT_BUILD_DIR:-build}/matcher/loflat_bench
+bench=${LOFLAT_BUILD_DIR:-build}/bin/loflat_bench
+[ -x "$bench" ] || { echo "bench_table: $bench is not built" >&2; exit 1; }
 out=${1:-build/bench}
 mkdir -p "$out"
 for c in loflat loflat-s; do

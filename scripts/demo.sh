@@ -10,10 +10,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 build_dir=${LOFLAT_BUILD_DIR:-build}
 out=out/demo
-"$build_dir/matcher/loflat_synth_pair" "$out/pair"
-"$build_dir/matcher/loflat_match" "$out/pair/image0.png" "$out/pair/image1.png" \
+"$build_dir/bin/loflat_synth_pair" "$out/pair"
+"$build_dir/bin/loflat_match" "$out/pair/image0.png" "$out/pair/image1.png" \
   --out "$out/pair/matches.txt" --viz "$out/pair/matches.png"
 echo "demo: pair matches in $out/pair/matches.txt, picture in $out/pair/matches.png"
-"$build_dir/reconstruction/loflat_reconstruct" --demo --workspace "$out/reconstruction" \
+"$build_dir/bin/loflat_reconstruct" --demo --workspace "$out/reconstruction" \
   --matcher both --resize 640 "$@"
 echo "demo: reconstruction report in $out/reconstruction/report.md"

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 out=${1:?usage: scripts/dev_benchmarks.sh OUT_DIR [loflat_eval_pairs options]}
 shift
 S=${LOFLAT_SHARED_DIR:-../shared}/data
-bin=${LOFLAT_BUILD_DIR:-build}/reconstruction/loflat_eval_pairs
+bin=${LOFLAT_BUILD_DIR:-build}/bin/loflat_eval_pairs
 [ -x "$bin" ] || { echo "dev_benchmarks: $bin is not built" >&2; exit 1; }
 [ -d "$S/scenes" ] || { echo "dev_benchmarks: $S/scenes is missing" >&2; exit 1; }
 mkdir -p "$out"

@@ -1,13 +1,14 @@
 # tests/: tests that cross modules or drive the tools and scripts. Unit tests live beside the
-# code they test (matcher/*_test.cc, common/*_test.cc).
+# code they test (model/*_test.cc, common/*_test.cc, ...).
 
 add_executable(loflat_integration_tests converted_checkpoint_test.cc)
-target_link_libraries(loflat_integration_tests PRIVATE loflat_matcher loflat_synthetic
+target_link_libraries(loflat_integration_tests PRIVATE loflat_inference loflat_synthetic
                       GTest::gtest GTest::gtest_main)
 target_compile_definitions(loflat_integration_tests PRIVATE
                            LOFLAT_SHARED_DIR_DEFAULT="${LOFLAT_SHARED_DIR}")
 loflat_link_openblas_first(loflat_integration_tests)
-target_precompile_headers(loflat_integration_tests REUSE_FROM loflat_matcher_tests)
+get_property(pch_owner GLOBAL PROPERTY LOFLAT_TORCH_TEST_PCH)
+target_precompile_headers(loflat_integration_tests REUSE_FROM ${pch_owner})
 
 # The LoFTR checkpoint converter end to end: a checkpoint with the official key names and
 # shapes -> scripts/convert_loftr_ckpt.py -> loaded strictly into the `loftr` preset.
@@ -19,14 +20,10 @@ set_tests_properties(converter.loftr_checkpoint_loads_into_loftr_preset PROPERTI
                      SKIP_RETURN_CODE 77)
 
 # Command-line behaviour: exit codes and messages for bad input, and the README's demo job.
-set(EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect_exit.sh)
 set(MATCH $<TARGET_FILE:loflat_match>)
 set(BENCH $<TARGET_FILE:loflat_bench>)
 set(SYNTH $<TARGET_FILE:loflat_synth_pair>)
 set(NOWHERE ${CMAKE_CURRENT_BINARY_DIR}/no_such_dir)
-function(loflat_cli_test name code regex)
-  add_test(NAME cli.${name} COMMAND bash ${EXPECT} ${code} ${regex} ${ARGN})
-endfunction()
 loflat_cli_test(match_missing_image 1 "does not exist" ${MATCH} ${NOWHERE}/a.png ${NOWHERE}/b.png)
 loflat_cli_test(match_one_image 2 "expected two images" ${MATCH} a.png)
 loflat_cli_test(match_bad_threshold 2 "threshold must be a number" ${MATCH} a b --threshold 2)

@@ -16,7 +16,7 @@ weights=()
 rm -rf "$work" && mkdir -p "$work/sparse"
 case "$scene" in
   synthetic)
-    "$build/matcher/loflat_render_scene" "$work/scene" --views 8 --size 640x480 --seed 5
+    "$build/bin/loflat_render_scene" "$work/scene" --views 8 --size 640x480 --seed 5
     images=$work/scene/images expected=8 resize=640 ;;
   fountain)
     [ "${LOFLAT_LONG_TESTS:-0}" = 1 ] || { echo "skip: long test (set LOFLAT_LONG_TESTS=1)"; exit 77; }
@@ -26,7 +26,7 @@ case "$scene" in
   *) echo "unknown scene '$scene'"; exit 2 ;;
 esac
 start=$(date +%s)
-"$build/plugin/loflat_colmap_match" "$work/database.db" --image_path "$images" \
+"$build/bin/loflat_colmap_match" "$work/database.db" --image_path "$images" \
     --resize "$resize" "${weights[@]}"
 matched=$(date +%s)
 colmap mapper --database_path "$work/database.db" --image_path "$images" \

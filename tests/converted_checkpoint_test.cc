@@ -7,10 +7,10 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "matcher/homography_pair.h"
-#include "matcher/model_loading.h"
-#include "matcher/pair_matcher.h"
-#include "matcher/procedural_texture.h"
+#include "synthetic/homography_pair.h"
+#include "model/io/model_loading.h"
+#include "inference/pair_matcher.h"
+#include "synthetic/procedural_texture.h"
 
 namespace loflat {
 namespace {

@@ -1,0 +1,238 @@
+// loflat_colmap_match DATABASE.db --image_path DIR: LoFLAT matches into a COLMAP 3.8 database,
+// ready for `colmap mapper`. The run itself is colmap/colmap_match_run.h; this file parses the
+// options and gives the run the LoFLAT matcher.
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "colmap/camera_models.h"
+#include "colmap/colmap_match_run.h"
+#include "colmap/loflat_match_source.h"
+#include "colmap/pair_selection.h"
+#include "common/command_line.h"
+#include "common/memory_budget.h"
+#include "inference/image_preprocess.h"
+#include "inference/threads.h"
+
+namespace {
+
+std::vector<double> ParseParams(const std::string& text) {
+  std::vector<double> params;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    try {
+      size_t used = 0;
+      params.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw loflat::UsageError("--camera_params must be comma-separated numbers, not '" + text +
+                               "'");
+    }
+  }
+  return params;
+}
+
+// Turns "--camera_params" into numbers and checks their count against the model (usage errors).
+std::vector<double> ParseCameraParams(const std::string& text, const std::string& model_name) {
+  const std::vector<double> params = ParseParams(text);
+  const loflat::CameraModelInfo& model = loflat::CameraModelByName(model_name);
+  if (params.size() != model.num_params()) {
+    throw loflat::UsageError("--camera_params: model " + model.name + " takes " +
+                             std::to_string(model.num_params()) + " (" + model.ParamsInfo() +
+                             "), got " + std::to_string(params.size()));
+  }
+  return params;
+}
+
+// The LoFLAT matcher as the run sees it.
+class LoflatBackend : public loflat::MatchingBackend {
+ public:
+  explicit LoflatBackend(const loflat::LoflatSourceOptions& options) : source_({}, options) {}
+
+  loflat::PairMatchSource& source() override { return source_; }
+  cv::Size ModelSize(const cv::Size& original) const override {
+    return source_.ModelSize(original);
+  }
+  cv::Size ModelSizeAt(const cv::Size& original, int resize) const override {
+    return loflat::ModelInputSize(original, std::min(resize, source_.ResizeFor(original)));
+  }
+  loflat::PairMemoryModel MemoryModel() const override { return source_.MemoryModel(); }
+  void DeclareImageSizes(const std::vector<cv::Size>& sizes) override {
+    source_.DeclareImageSizes(sizes);
+  }
+  void SetImagePaths(std::vector<std::string> paths) override {
+    source_.SetImagePaths(std::move(paths));
+  }
+  const std::string& weights_description() const { return source_.weights_description(); }
+
+ private:
+  loflat::LoflatMatchSource source_;
+};
+
+// What the options ask for: the run and the matcher.
+struct ToolOptions {
+  loflat::ColmapMatchRequest request;
+  loflat::LoflatSourceOptions source;
+};
+
+std::string DatabasePath(const loflat::CommandLine& cl) {
+  std::string database_path = cl.Get("database_path");
+  if (cl.positional().size() > 1 || (cl.positional().size() == 1 && !database_path.empty())) {
+    throw loflat::UsageError("expected one database");
+  }
+  if (cl.positional().size() == 1) database_path = cl.positional()[0];
+  if (database_path.empty()) throw loflat::UsageError("no database given");
+  return database_path;
+}
+
+loflat::CameraOptions ParseCameraOptions(const loflat::CommandLine& cl) {
+  using loflat::CameraOptions;
+  if (cl.Has("single_camera") && cl.Has("single_camera_per_folder")) {
+    throw loflat::UsageError("--single_camera and --single_camera_per_folder exclude each other");
+  }
+  CameraOptions cameras;
+  cameras.model = cl.Get("camera_model", "SIMPLE_RADIAL");
+  try {
+    loflat::CameraModelByName(cameras.model);
+  } catch (const std::invalid_argument& e) {
+    throw loflat::UsageError(std::string("--camera_model: ") + e.what());
+  }
+  if (cl.Has("camera_params")) {
+    cameras.params = ParseCameraParams(cl.Get("camera_params"), cameras.model);
+  }
+  if (cl.Has("single_camera")) cameras.mode = CameraOptions::Mode::kSingle;
+  if (cl.Has("single_camera_per_folder")) cameras.mode = CameraOptions::Mode::kPerFolder;
+  return cameras;
+}
+
+// The list file of --pairs file:PATH (empty for other specs); a bad spec is a usage error.
+std::string PairFile(const std::string& pairs) {
+  if (pairs == "auto") return "";
+  try {
+    const loflat::PairsSpec spec = loflat::ParsePairsSpec(pairs);
+    return spec.kind == loflat::PairsSpec::Kind::kFile ? spec.path : "";
+  } catch (const std::exception& e) {
+    throw loflat::UsageError(std::string("--pairs: ") + e.what());
+  }
+}
+
+loflat::ColmapMatchOptions ParseMatchOptions(const loflat::CommandLine& cl,
+                                             const std::string& image_path) {
+  loflat::ColmapMatchOptions options;
+  options.pairs = cl.Get("pairs", "auto");
+  options.cell_px = cl.GetDouble("cell", 0.0, 0.0, 64.0);
+  try {
+    options.verify = loflat::ParseVerifyMode(cl.Get("verify", "builtin"));
+  } catch (const std::invalid_argument& e) {
+    throw loflat::UsageError(e.what());
+  }
+  options.verification.max_error_px = cl.GetDouble("max_error", 4.0, 0.1, 100.0);
+  options.verification.min_num_inliers = cl.GetInt("min_num_inliers", 15, 5, 100000);
+  options.threads = cl.GetInt("threads", 0, 0, 1024);
+  options.batch_pairs = cl.GetInt("batch_pairs", 8, 1, 100000);
+  options.overwrite = cl.Has("overwrite");
+  options.image_path = image_path;
+  return options;
+}
+
+loflat::LoflatSourceOptions ParseSourceOptions(const loflat::CommandLine& cl) {
+  loflat::LoflatSourceOptions source;
+  source.weights = cl.Get("weights");
+  source.config = cl.Get("config");
+  source.resize_longer_side = cl.GetInt("resize", 840, 32, 8192);
+  source.threshold = cl.Has("threshold") ? cl.GetDouble("threshold", 0.2, 0.0, 1.0) : -1.0;
+  source.bidirectional = cl.Has("bidirectional");
+  source.refine_matches = !cl.Has("no_refine");
+  source.cache_bytes = int64_t{cl.GetInt("cache_mb", 3072, 64, 1 << 20)} << 20;
+  return source;
+}
+
+ToolOptions ParseOptions(const loflat::CommandLine& cl) {
+  ToolOptions o;
+  loflat::ColmapMatchRequest& r = o.request;
+  r.database_path = DatabasePath(cl);
+  r.image_path = cl.Get("image_path");
+  if (r.image_path.empty()) throw loflat::UsageError("--image_path is required");
+  r.cameras = ParseCameraOptions(cl);
+  r.pair_file = PairFile(cl.Get("pairs", "auto"));
+  r.matching = ParseMatchOptions(cl, r.image_path);
+  r.memory_budget_bytes = cl.Has("max_memory_mb")
+                              ? int64_t{cl.GetInt("max_memory_mb", 0, 64, 1 << 30)} << 20
+                              : loflat::DefaultMemoryBudgetBytes();
+  r.busy_timeout_ms = cl.GetInt("busy_timeout_s", 60, 0, 86400) * 1000;
+  r.wait = cl.Has("wait");
+  o.source = ParseSourceOptions(cl);
+  r.resize_longer_side = o.source.resize_longer_side;
+  r.cache_bytes = o.source.cache_bytes;
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace loflat;
+  CommandLine cl(
+      "loflat_colmap_match", "DATABASE.db --image_path DIR [options]",
+      {
+          {"database_path", "PATH", "the COLMAP database (created if missing; or give it first)"},
+          {"image_path", "DIR",
+           "the images (searched recursively, by extension; links to folders are skipped)"},
+          {"pairs", "SPEC",
+           "auto (default: exhaustive up to 60 images, else retrieval:30), exhaustive, "
+           "sequential[:K], file:PATH (lines 'name1 name2'), retrieval[:K]"},
+          {"weights", "FILE", "LoFLAT weights (default: the shipped models/DEFAULT)"},
+          {"config", "NAME", "model preset (default: the weights' own)"},
+          {"resize", "N",
+           "longer image side for matching (default 840; at most 2x an image's own)"},
+          {"threshold", "T", "coarse match confidence threshold (default: the model's, 0.2)"},
+          {"camera_model", "M", "COLMAP camera model of new cameras (default SIMPLE_RADIAL)"},
+          {"camera_params", "LIST", "comma-separated parameters for new cameras (model order)"},
+          {"single_camera", "", "one camera for all new images"},
+          {"single_camera_per_folder", "", "one camera per folder of new images"},
+          {"cell", "PX", "keypoint merging cell in image pixels (default: 2 matching pixels)"},
+          {"bidirectional", "", "match both orders of each pair and take the union"},
+          {"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
+          {"verify", "MODE", "builtin (OpenCV MAGSAC++, default) or colmap (matches_importer)"},
+          {"max_error", "PX", "verification inlier threshold in pixels (default 4, as COLMAP)"},
+          {"min_num_inliers", "N", "fewest inliers for a verified pair (default 15)"},
+          {"threads", "N", "CPU threads (default: all cores)"},
+          {"cache_mb", "MB", "memory for cached per-image features (default 3072)"},
+          {"batch_pairs", "N", "pairs per database transaction (default 8)"},
+          {"max_memory_mb", "MB",
+           "refuse a run whose estimated peak exceeds this (default: 75% of physical memory)"},
+          {"busy_timeout_s", "S", "wait this long for SQLite's write lock (default 60)"},
+          {"wait", "", "wait for another run on the same database instead of refusing"},
+          {"overwrite", "",
+           "replace keypoints and matches this tool did not write, damaged rows, and drop listed "
+           "images that are missing or lack their camera"},
+      });
+  return RunTool("loflat_colmap_match", cl, [&]() {
+    cl.Parse(argc, argv);
+    if (cl.help_requested()) {
+      std::cout << cl.Usage();
+      return 0;
+    }
+    const ToolOptions o = ParseOptions(cl);
+    if (!o.source.weights.empty() && !std::filesystem::exists(o.source.weights)) {
+      throw std::runtime_error("weights file '" + o.source.weights + "' does not exist");
+    }
+    const int threads = ConfigureTorchThreads(o.request.matching.threads);
+    const auto make_matcher = [&]() -> std::unique_ptr<MatchingBackend> {
+      auto backend = std::make_unique<LoflatBackend>(o.source);
+      std::cerr << "loflat_colmap_match: weights " << backend->weights_description() << ", "
+                << threads << " threads, resize " << o.source.resize_longer_side << " (at most "
+                << o.source.max_upscale << "x an image's own size)\n";
+      if (backend->weights_description().rfind("random", 0) == 0) {
+        std::cerr << "loflat_colmap_match: warning: no trained weights found; the matches of a "
+                     "randomly initialised model are meaningless\n";
+      }
+      return backend;
+    };
+    const ColmapMatchSummary summary = RunColmapMatch(o.request, make_matcher, std::cerr);
+    std::cout << FormatSummary(summary) << std::endl;
+    return 0;
+  });
+}

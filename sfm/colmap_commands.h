@@ -1,0 +1,82 @@
+// The command lines of the COLMAP 3.8 steps of loflat_reconstruct: the SIFT pipeline, the mapper
+// on dense (LoFLAT) matches, point_triangulator and bundle_adjuster for --refine, and the matcher
+// tool's own command line (COLMAP_INTEGRATION.md 3.1-3.3).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace loflat {
+
+// Settings shared by every COLMAP call.
+struct ColmapSettings {
+  std::string colmap = "colmap";               // executable, looked up on PATH if it has no '/'
+  int threads = -1;                            // -1: all cores, as COLMAP's default
+  std::string camera_model = "SIMPLE_RADIAL";  // ImageReader.camera_model of new images
+  bool single_camera = false;                  // ImageReader.single_camera
+};
+
+// Which matches the mapper reconstructs from: SIFT (COLMAP's defaults, as a user runs it) or
+// dense detector-free matches, whose tracks are short and fragmented.
+enum class MatchKind { kSift, kDense };
+
+// `colmap feature_extractor` on the CPU (the Debian build aborts headless without use_gpu 0).
+std::vector<std::string> FeatureExtractorCommand(const ColmapSettings& settings,
+                                                 const std::string& database_path,
+                                                 const std::string& image_path);
+
+// SIFT matching for a pair spec as loflat_colmap_match understands it: "auto" and "exhaustive"
+// give `exhaustive_matcher`, "sequential[:K]" `sequential_matcher` with overlap K (default 10),
+// "file:PATH" `matches_importer --match_type pairs` on that list (with no matches rows it
+// matches SIFT descriptors). Throws std::invalid_argument for other specs (retrieval needs a
+// vocabulary tree, which is not shipped).
+std::vector<std::string> SiftMatcherCommand(const ColmapSettings& settings,
+                                            const std::string& database_path,
+                                            const std::string& pairs_spec);
+
+// Options added to `colmap mapper` for dense matches: keep two-view tracks (dense tracks are
+// short; dropping them discards ~40% of the points, section 8) and the longer bundle
+// adjustment schedule other dense-matcher front ends use (section 3.2).
+std::vector<std::string> DenseMapperOptions();
+
+// `colmap mapper` writing output_path/0, 1, ... (output_path must exist).
+std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind kind,
+                                       const std::string& database_path,
+                                       const std::string& image_path,
+                                       const std::string& output_path);
+
+// `colmap point_triangulator` (section 3.3): triangulates the database's verified
+// correspondences into the model at input_path with its poses and intrinsics fixed (3.8 sets
+// fix_existing_images and turns intrinsic refinement off), then a points-only global BA; writes
+// output_path (must exist). With `clear_points` the model's points and observations are dropped
+// and the points2D re-read from the database; without it the existing tracks (and the model's
+// own points2D) are kept, extended and merged. Dense matches get DenseMapperOptions.
+std::vector<std::string> PointTriangulatorCommand(const ColmapSettings& settings, MatchKind kind,
+                                                  const std::string& database_path,
+                                                  const std::string& image_path,
+                                                  const std::string& input_path,
+                                                  const std::string& output_path,
+                                                  bool clear_points);
+
+// `colmap bundle_adjuster`: poses, points, focal length and extra parameters refined, the
+// principal point fixed (3.8's defaults, stated so that they do not drift with the binary).
+std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
+                                               const std::string& input_path,
+                                               const std::string& output_path);
+
+// The LoFLAT side's matcher options, passed through to loflat_colmap_match.
+struct LoflatMatchSettings {
+  std::string tool = "loflat_colmap_match";
+  std::string pairs;    // empty: the tool's default
+  std::string weights;  // empty: the shipped default (or random weights, with a warning)
+  std::string config;
+  int resize = 0;              // 0: the tool's default
+  bool refine_matches = true;  // false: --no_refine (the fine stage's positions)
+};
+
+std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
+                                            const ColmapSettings& settings,
+                                            const std::string& database_path,
+                                            const std::string& image_path);
+
+}  // namespace loflat

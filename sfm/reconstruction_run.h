@@ -1,0 +1,55 @@
+// One loflat_reconstruct run from checked options to W/report.{json,md}: the demo scene, the
+// ground truth, each matcher's pipeline (and --refine of the loflat model), the plots and the
+// report files.
+#pragma once
+
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sfm/model_refinement.h"
+#include "sfm/reconstruction_pipeline.h"
+#include "sfm/reconstruction_report.h"
+
+namespace loflat {
+
+struct ReconstructionRequest {
+  std::string image_path;  // empty with `demo`
+  std::string workspace;
+  std::string gt;                     // a --gt spec; empty: no ground truth
+  std::vector<std::string> matchers;  // "loflat" and/or "sift", in order
+  bool demo = false;                  // render a scene with its ground truth instead
+  bool refine = false;                // --refine the loflat model
+  RefineSettings refine_settings;
+  PipelineSettings pipeline;
+  std::string render_tool;  // loflat_render_scene for `demo` (set by PrepareReconstruction)
+};
+
+// Programs given on the command line; unset ones are looked for beside `self_exe`, then on PATH.
+struct GivenTools {
+  std::optional<std::string> match_tool;   // --match_tool
+  std::optional<std::string> render_tool;  // --render_tool
+  std::string self_exe;
+};
+
+// The program of option --`option`: `given` (which must be an executable), else
+// FindSiblingTool(name, self_exe). Throws std::runtime_error naming the option otherwise.
+std::string ResolveTool(const std::optional<std::string>& given, const std::string& option,
+                        const std::string& name, const std::string& self_exe);
+
+// Checks everything that can be checked before the long steps start (image folder, weights file,
+// colmap) and resolves the tools the request needs (pipeline.loflat.tool, render_tool). Throws
+// std::runtime_error naming the missing folder, file or program.
+void PrepareReconstruction(ReconstructionRequest& request, const GivenTools& tools);
+
+// "loflat: 7/8 images registered, 1234 points, AUC@1 12.3 AUC@2 ..." (AUCs with ground truth).
+std::string MatcherSummary(const MatcherReport& m);
+
+// Runs a prepared request, with the steps' progress on `progress` and the report's path and the
+// matchers' summaries on `out`. Returns 1 if a matcher's step failed (its report is written
+// anyway), else 0. Throws std::runtime_error for folders that cannot be written, programs that
+// cannot be started and ground truth that cannot be read.
+int RunReconstruction(ReconstructionRequest request, std::ostream& progress, std::ostream& out);
+
+}  // namespace loflat

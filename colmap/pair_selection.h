@@ -41,7 +41,7 @@ std::vector<ImagePair> RetrievalPairs(const Eigen::MatrixXf& descriptors, int k)
 
 // Sorts by (a, b): all pairs of image a come in one run, and once that run is over image a is
 // needed again only as the second image of later pairs (which never happens, since a < b). So a
-// feature cache that evicts the lowest index first (evaluation/feature_cache.h) and the
+// feature cache that evicts the lowest index first (inference/feature_cache.h) and the
 // keypoint merger (whose image a is final after its run: hloc's "images finish early") both stay
 // bounded. Also deduplicates.
 std::vector<ImagePair> OrderPairsForLocality(std::vector<ImagePair> pairs);

@@ -253,7 +253,7 @@ void KeypointMerger::RestoreImage(uint32_t image, const std::vector<uint8_t>& bl
 }
 
 std::vector<PointMatch> UnionBidirectional(const std::vector<PointMatch>& ab,
-                                          const std::vector<PointMatch>& ba_swapped) {
+                                           const std::vector<PointMatch>& ba_swapped) {
   std::vector<PointMatch> all;
   all.reserve(ab.size() + ba_swapped.size());
   all.insert(all.end(), ab.begin(), ab.end());

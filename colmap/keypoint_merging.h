@@ -81,6 +81,6 @@ class KeypointMerger {
 // which resolves the duplicates one-to-one (LoFTR refines only its second image, so the union
 // gives sub-pixel measurements on both sides).
 std::vector<PointMatch> UnionBidirectional(const std::vector<PointMatch>& ab,
-                                          const std::vector<PointMatch>& ba_swapped);
+                                           const std::vector<PointMatch>& ba_swapped);
 
 }  // namespace loflat

@@ -58,7 +58,7 @@ struct PlantedScene {
   std::vector<std::vector<Observation>> truth;  // [image][point]
   std::vector<std::pair<int, int>> pairs;
   std::vector<std::vector<PointMatch>> matches;  // per pair, rows = points in shuffled order
-  std::vector<std::vector<int>> point_of_row;   // per pair
+  std::vector<std::vector<int>> point_of_row;    // per pair
 };
 
 PlantedScene MakeScene(uint32_t seed) {
@@ -202,9 +202,9 @@ TEST(KeypointMerger, CellsOnNegativeCoordinatesUseFloor) {
   merger.SetCellSize(2, 2.0);
   // x: -0.1 and -1.9 share cell -1; 0.1 is cell 0; -2.01 is cell -2. Ends in b all distinct.
   const std::vector<PointMatch> matches = {{-0.1f, 0.5f, 0.5f, 0.5f, 1.0f},
-                                          {-1.9f, 0.5f, 10.5f, 0.5f, 0.5f},
-                                          {0.1f, 0.5f, 20.5f, 0.5f, 1.0f},
-                                          {-2.01f, -0.01f, 30.5f, 0.5f, 1.0f}};
+                                           {-1.9f, 0.5f, 10.5f, 0.5f, 0.5f},
+                                           {0.1f, 0.5f, 20.5f, 0.5f, 1.0f},
+                                           {-2.01f, -0.01f, 30.5f, 0.5f, 1.0f}};
   std::vector<uint32_t> rows;
   const IndexPairs idx = merger.AddPair(1, 2, matches, &rows);
   EXPECT_EQ(rows, (std::vector<uint32_t>{0, 2, 3}));

@@ -9,15 +9,15 @@
 #include "kernels/add_relu_kernel.h"
 #include "kernels/bf16_conversion.h"
 #include "kernels/cpu_features.h"
-#include "model/fine_matching.h"
 #include "kernels/focused_attention_kernel.h"
 #include "kernels/layer_norm_kernel.h"
 #include "kernels/layer_output_kernel.h"
 #include "kernels/linear_attention_kernel.h"
 #include "kernels/matrix_product.h"
+#include "kernels/window_rows.h"
+#include "model/fine_matching.h"
 #include "model/position_encoding.h"
 #include "model/resnet_fpn.h"
-#include "kernels/window_rows.h"
 
 namespace loflat {
 namespace {
@@ -182,8 +182,8 @@ struct FastTransformer::Layer {
 };
 
 FastTransformer::FastTransformer(const FeatureTransformerImpl& transformer,
-                                 const TransformerConfig& config,
-                                 torch::ScalarType dtype, bool fused_bf16_attention)
+                                 const TransformerConfig& config, torch::ScalarType dtype,
+                                 bool fused_bf16_attention)
     : config_(config), dtype_(dtype) {
   torch::NoGradGuard no_grad;
   // FusedFocusedAttentionBf16 takes the bf16 products' rows of 32-wide heads on CPUs with
@@ -431,17 +431,16 @@ InferenceModel::InferenceModel(const LoflatModelImpl& model, const InferenceOpti
     }
   }
   position_rows_ = std::make_shared<const PositionEncodingRows>(config_.position_encoding);
-  backbone_ =
-      std::make_unique<FusedBackbone>(model.backbone(), config_.backbone, dtype,
-                                      options.channels_last, options.float32_fine_head);
+  backbone_ = std::make_unique<FusedBackbone>(model.backbone(), config_.backbone, dtype,
+                                              options.channels_last, options.float32_fine_head);
   const auto pick = [&](bool bf16) { return bf16 ? dtype : torch::kFloat32; };
   options_.matching.bf16_similarity = pick(options.bf16_matching) == torch::kBFloat16;
   coarse_ = std::make_unique<FastTransformer>(model.coarse_transformer(), config_.coarse,
                                               pick(options.bf16_coarse_transformer),
                                               options.fused_bf16_attention);
   const torch::ScalarType fine_dtype = pick(options.bf16_fine_stage);
-  fine_ = std::make_unique<FastTransformer>(model.fine_transformer(),
-                                            config_.fine.transformer, fine_dtype);
+  fine_ = std::make_unique<FastTransformer>(model.fine_transformer(), config_.fine.transformer,
+                                            fine_dtype);
   const FinePreprocessWeights pre = model.fine_preprocess().Weights();
   const int64_t cf = config_.fine_dim();
   down_w_ = ProductWeight(pre.down_weight, fine_dtype);

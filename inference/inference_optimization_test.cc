@@ -7,10 +7,10 @@
 #include <algorithm>
 #include <map>
 
-#include "synthetic/homography_pair.h"
 #include "inference/image_preprocess.h"
-#include "model/io/model_loading.h"
 #include "inference/pair_matcher.h"
+#include "model/io/model_loading.h"
+#include "synthetic/homography_pair.h"
 #include "synthetic/procedural_texture.h"
 
 namespace loflat {

@@ -9,7 +9,8 @@ BackboneFeatures ReferenceNetwork::ExtractFeatures(const torch::Tensor& image) c
 
 MatchOutput ReferenceNetwork::MatchPair(const BackboneFeatures& feats0,
                                         const BackboneFeatures& feats1, const torch::Tensor& mask0,
-                                        const torch::Tensor& mask1, const torch::Tensor& /*tokens0*/,
+                                        const torch::Tensor& mask1,
+                                        const torch::Tensor& /*tokens0*/,
                                         const torch::Tensor& /*tokens1*/) const {
   torch::NoGradGuard no_grad;
   return model_->MatchFeatures(feats0, feats1, mask0, mask1);

@@ -49,8 +49,8 @@ TEST(MatchingNetwork, ReferenceAndFastPathAgreeThroughTheInterface) {
   EXPECT_TRUE(torch::allclose(f0.coarse, r0.coarse, 1e-4, 1e-4));
   const MatchOutput expected = reference.MatchPair(r0, r1, {}, {}, {}, {});
   const MatchOutput from_features = fast.MatchPair(f0, f1, {}, {}, {}, {});
-  const MatchOutput from_tokens = fast.MatchPair(f0, f1, {}, {}, fast.ImageTokens(f0.coarse),
-                                                 fast.ImageTokens(f1.coarse));
+  const MatchOutput from_tokens =
+      fast.MatchPair(f0, f1, {}, {}, fast.ImageTokens(f0.coarse), fast.ImageTokens(f1.coarse));
   ASSERT_GT(expected.coarse.size(), 50);
   for (const MatchOutput* out : {&from_features, &from_tokens}) {
     ASSERT_EQ(out->coarse.size(), expected.coarse.size());

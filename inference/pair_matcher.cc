@@ -79,7 +79,8 @@ PairMatcher::PairMatcher(LoflatModel model, PairMatcherOptions options)
 void PairMatcher::RefreshFastPath() {
   network_.reset();
   bool float32 = true;  // float64 models take the reference path
-  for (const auto& p : model_->parameters()) float32 = float32 && p.scalar_type() == torch::kFloat32;
+  for (const auto& p : model_->parameters())
+    float32 = float32 && p.scalar_type() == torch::kFloat32;
   if (options_.fast_path && float32) {
     InferenceOptions inference;
     inference.precision = options_.precision;

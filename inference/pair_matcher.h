@@ -8,9 +8,9 @@
 #include "common/point_match.h"
 #include "inference/image_preprocess.h"
 #include "inference/inference_optimization.h"
-#include "model/loflat_model.h"
 #include "inference/match_refinement.h"
 #include "inference/matching_network.h"
+#include "model/loflat_model.h"
 
 namespace loflat {
 

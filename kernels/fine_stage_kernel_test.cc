@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "kernels/cpu_features.h"
 #include "inference/inference_optimization.h"
+#include "kernels/cpu_features.h"
 #include "kernels/matrix_product.h"
 
 namespace loflat {

@@ -5,8 +5,8 @@
 #include <stdexcept>
 #include <tuple>
 
-#include "model/attention.h"
 #include "kernels/cpu_features.h"
+#include "model/attention.h"
 
 namespace loflat {
 namespace {

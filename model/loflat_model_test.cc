@@ -4,8 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include "synthetic/homography_pair.h"
 #include "inference/pair_matcher.h"
+#include "synthetic/homography_pair.h"
 #include "synthetic/procedural_texture.h"
 
 namespace loflat {

@@ -7,8 +7,8 @@
 #include <sstream>
 
 #include "inference/flops.h"
-#include "model/loflat_model.h"
 #include "model/io/weights_io.h"
+#include "model/loflat_model.h"
 #include "tests/shared_data.h"
 
 namespace loflat {

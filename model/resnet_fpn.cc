@@ -87,7 +87,9 @@ const T* Element(const nn::Sequential& sequence, size_t index) {
   return sequence->ptr(index)->as<T>();
 }
 
-ConvWithNorm ConvOf(const nn::Conv2d& conv) { return {conv.get(), nullptr}; }
+ConvWithNorm ConvOf(const nn::Conv2d& conv) {
+  return {conv.get(), nullptr};
+}
 
 ConvWithNorm ConvWithNormOf(const nn::Sequential& sequence, size_t conv_index) {
   return {Element<nn::Conv2dImpl>(sequence, conv_index),

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "sfm/colmap_model.h"
 #include "evaluation/scene_cameras.h"
+#include "sfm/colmap_model.h"
 #include "sfm/sim3_alignment.h"
 
 namespace loflat {

@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
+#include "evaluation/scene_cameras.h"
 #include "sfm/colmap_model.h"
 #include "sfm/model_evaluation.h"
-#include "evaluation/scene_cameras.h"
 
 namespace loflat {
 

@@ -138,8 +138,7 @@ void AddCluster(ObjectWorldParts& p, const ObjectWorldOptions& o, double cluster
     base.texture = p.textures.Crop(p.rng, 64, 320);
     base.texels_per_metre = LogUniform(p.rng, 150, 600);
     const size_t first = p.faces.size();
-    AppendCuboidFaces(c, ex, ey, half, kPosX | kNegX | kPosY | kNegY | kTop, base, p.rng,
-                      p.faces);
+    AppendCuboidFaces(c, ex, ey, half, kPosX | kNegX | kPosY | kNegY | kTop, base, p.rng, p.faces);
     for (size_t k = first; k < p.faces.size(); ++k) p.Finish(p.faces[k]);
     previous = {c, half, yaw};
     p.boxes.push_back(previous);

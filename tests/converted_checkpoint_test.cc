@@ -7,9 +7,9 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "synthetic/homography_pair.h"
-#include "model/io/model_loading.h"
 #include "inference/pair_matcher.h"
+#include "model/io/model_loading.h"
+#include "synthetic/homography_pair.h"
 #include "synthetic/procedural_texture.h"
 
 namespace loflat {

@@ -9,11 +9,11 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "model/io/weights_io.h"
 #include "model/loflat_model.h"
 #include "synthetic/procedural_texture.h"
 #include "training/scene_dataset.h"
 #include "training/trainer.h"
-#include "model/io/weights_io.h"
 
 namespace loflat {
 namespace {

@@ -15,14 +15,14 @@
 #include <sstream>
 
 #include "inference/cpu_allocator.h"
-#include "model/loflat_model.h"
 #include "inference/op_profile.h"
+#include "model/io/weights_io.h"
+#include "model/loflat_model.h"
 #include "training/confidence_separation.h"
 #include "training/homography_dataset.h"
 #include "training/losses.h"
 #include "training/scene_dataset.h"
 #include "training/supervision.h"
-#include "model/io/weights_io.h"
 
 namespace loflat {
 namespace {
@@ -455,11 +455,11 @@ void PrintValidation(const TrainerOptions& o, LoflatModel& model,
   for (const ValidationSource& source : sources) {
     const Validation v = Validate(model, source.data, o.validation_pairs, o.batch);
     f1_sum += v.f1;
-    std::cout << std::fixed << std::setprecision(3) << source.name << ": P " << v.precision
-              << " R " << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px << " px ("
-              << v.predicted << " matches in " << o.validation_pairs
-              << " pairs); confidence: ROC AUC " << v.confidence_auroc << ", precision "
-              << v.confident_precision << " of the " << v.confident << " >= 0.5\n";
+    std::cout << std::fixed << std::setprecision(3) << source.name << ": P " << v.precision << " R "
+              << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px << " px (" << v.predicted
+              << " matches in " << o.validation_pairs << " pairs); confidence: ROC AUC "
+              << v.confidence_auroc << ", precision " << v.confident_precision << " of the "
+              << v.confident << " >= 0.5\n";
   }
   std::cout << "mean F1 " << f1_sum / sources.size() << '\n';
 }
@@ -535,8 +535,7 @@ void PrintProgress(const TrainerOptions& o, int64_t step, int64_t last_step, dou
   for (size_t i = 0; i < validation.size(); ++i) {
     const Validation& v = validation[i];
     std::cerr << std::setprecision(3) << (i == 0 ? " | val" : " | " + sources[i].name) << " P "
-              << v.precision << " R " << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px
-              << " px";
+              << v.precision << " R " << v.recall << " F1 " << v.f1 << " EPE " << v.epe_px << " px";
   }
   std::cerr << '\n';
 }
@@ -551,8 +550,7 @@ void StartModel(const TrainerOptions& o, LoflatModel& model, torch::optim::AdamW
     WeightsLoadOptions allow;
     allow.allow_missing = true;
     const WeightsLoadReport r = LoadWeights(*model, o.init_weights, allow);
-    std::cerr << "loflat_train: initialised from " << o.init_weights << ": " << r.Summary()
-              << '\n';
+    std::cerr << "loflat_train: initialised from " << o.init_weights << ": " << r.Summary() << '\n';
   }
 }
 

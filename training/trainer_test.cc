@@ -8,10 +8,10 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "model/io/weights_io.h"
 #include "model/loflat_model.h"
 #include "synthetic/procedural_texture.h"
 #include "training/homography_dataset.h"
-#include "model/io/weights_io.h"
 
 namespace loflat {
 namespace {

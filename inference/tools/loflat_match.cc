@@ -12,9 +12,9 @@
 #include "common/image_files.h"
 #include "common/memory_budget.h"
 #include "inference/match_visualization.h"
-#include "model/io/model_loading.h"
 #include "inference/pair_matcher.h"
 #include "inference/threads.h"
+#include "model/io/model_loading.h"
 
 namespace loflat {
 namespace {

@@ -3,8 +3,8 @@
 
 #include <string>
 
-#include "model/loflat_model.h"
 #include "model/io/weights_io.h"
+#include "model/loflat_model.h"
 
 namespace loflat {
 

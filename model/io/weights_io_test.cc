@@ -5,8 +5,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "model/loflat_model.h"
 #include "model/io/safetensors.h"
+#include "model/loflat_model.h"
 
 namespace loflat {
 namespace {

@@ -9,8 +9,8 @@
 
 #include "common/command_line.h"
 #include "inference/cpu_allocator.h"
-#include "model/model_config.h"
 #include "inference/threads.h"
+#include "model/model_config.h"
 #include "training/trainer.h"
 
 namespace {

@@ -144,8 +144,15 @@ TEST(DepthGeometry, OccludedAndDepthlessPointsAreNaN) {
   }
 }
 
+// Per-test folders: CTest runs the tests of this file in parallel processes.
+fs::path TestDir(const std::string& what) {
+  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
+  return fs::temp_directory_path() /
+         ("loflat_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + what);
+}
+
 fs::path MakeDataFolder() {
-  const fs::path dir = fs::temp_directory_path() / "loflat_scene_dataset_test_data";
+  const fs::path dir = TestDir("data");
   fs::remove_all(dir);
   fs::create_directories(dir / "urban");
   int validation = 0;
@@ -216,8 +223,8 @@ TrainerOptions TinySceneRun(const fs::path& data, const fs::path& run, int64_t m
 
 TEST(SceneDataset, TrainingWithScenesResumesExactly) {
   const fs::path data = MakeDataFolder();
-  const fs::path straight = fs::temp_directory_path() / "loflat_scene_train_straight";
-  const fs::path resumed = fs::temp_directory_path() / "loflat_scene_train_resumed";
+  const fs::path straight = TestDir("straight");
+  const fs::path resumed = TestDir("resumed");
   fs::remove_all(straight);
   fs::remove_all(resumed);
   Train(TinySceneRun(data, straight, 3));
@@ -245,8 +252,8 @@ TEST(SceneDataset, TrainingWithScenesResumesExactly) {
 
 TEST(SceneDataset, HardMixTrainingResumesExactlyAndValidatesEveryKind) {
   const fs::path data = MakeDataFolder();
-  const fs::path straight = fs::temp_directory_path() / "loflat_mix_train_straight";
-  const fs::path resumed = fs::temp_directory_path() / "loflat_mix_train_resumed";
+  const fs::path straight = TestDir("straight");
+  const fs::path resumed = TestDir("resumed");
   fs::remove_all(straight);
   fs::remove_all(resumed);
   const std::vector<std::pair<SceneKind, double>> mix = {{SceneKind::kCourtyard, 0.2},

@@ -1,4 +1,4 @@
-// Multi-view photometric track refinement (issue 6, `loflat_reconstruct --refine`).
+// Multi-view photometric track refinement (`loflat_reconstruct --refine`).
 //
 // loflat_colmap_match merges dense matches into one keypoint per cell at the confidence-weighted
 // mean of the match ends, so the observations of one track are not exactly the same surface point

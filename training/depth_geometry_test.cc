@@ -13,6 +13,7 @@
 #include "model/loflat_model.h"
 #include "synthetic/procedural_texture.h"
 #include "training/scene_dataset.h"
+#include "training/test_folders.h"
 #include "training/trainer.h"
 
 namespace loflat {
@@ -144,24 +145,10 @@ TEST(DepthGeometry, OccludedAndDepthlessPointsAreNaN) {
   }
 }
 
-// Per-test folders: CTest runs the tests of this file in parallel processes.
-fs::path TestDir(const std::string& what) {
-  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-  return fs::temp_directory_path() /
-         ("loflat_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + what);
-}
-
 fs::path MakeDataFolder() {
-  const fs::path dir = TestDir("data");
-  fs::remove_all(dir);
-  fs::create_directories(dir / "urban");
-  int validation = 0;
-  for (int i = 0; i < 24 || validation == 0; ++i) {
-    const std::string name = (i % 2 ? "urban/tex_" : "tex_") + std::to_string(i) + ".png";
-    validation += IsValidationFile(name);
-    cv::imwrite((dir / name).string(), ProceduralTexture({200, 150}, static_cast<uint32_t>(i)));
-  }
-  return dir;
+  return MakeTextureFolder(24, {200, 150}, [](int i) {
+    return (i % 2 ? "urban/tex_" : "tex_") + std::to_string(i) + ".png";
+  });
 }
 
 TEST(SceneDataset, SamplesArePureAndGeometricallyConsistent) {

@@ -12,30 +12,16 @@
 #include "model/loflat_model.h"
 #include "synthetic/procedural_texture.h"
 #include "training/homography_dataset.h"
+#include "training/test_folders.h"
 
 namespace loflat {
 namespace {
 
 namespace fs = std::filesystem;
 
-// Per-test folders: CTest runs the tests of this file in parallel processes.
-fs::path TestDir(const std::string& what) {
-  const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-  return fs::temp_directory_path() /
-         ("loflat_" + std::string(info->test_suite_name()) + "_" + info->name() + "_" + what);
-}
-
 fs::path MakeDataFolder() {
-  const fs::path dir = TestDir("data");
-  fs::remove_all(dir);
-  fs::create_directories(dir / "sub");
-  int validation = 0;
-  for (int i = 0; i < 40 || validation == 0; ++i) {
-    const std::string name = "sub/tex_" + std::to_string(i) + ".png";
-    validation += IsValidationFile(name);
-    cv::imwrite((dir / name).string(), ProceduralTexture({160, 120}, static_cast<uint32_t>(i)));
-  }
-  return dir;
+  return MakeTextureFolder(40, {160, 120},
+                           [](int i) { return "sub/tex_" + std::to_string(i) + ".png"; });
 }
 
 TrainerOptions TinyRun(const fs::path& data, const fs::path& run, int64_t max_steps) {

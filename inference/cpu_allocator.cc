@@ -34,6 +34,7 @@ class CachingCpuAllocator final : public c10::Allocator {
         stats_.live_bytes += static_cast<int64_t>(it->first);
         ++stats_.hits;
         free_.erase(it);
+        NotePeaksLocked();
       }
     }
     if (ptr == nullptr) {
@@ -42,6 +43,7 @@ class CachingCpuAllocator final : public c10::Allocator {
       live_[ptr] = size;
       stats_.live_bytes += static_cast<int64_t>(size);
       ++stats_.misses;
+      NotePeaksLocked();
     }
     return {ptr, ptr, &Release, c10::Device(c10::DeviceType::CPU)};
   }
@@ -90,6 +92,12 @@ class CachingCpuAllocator final : public c10::Allocator {
     free_.emplace(size, ptr);
     stats_.cached_bytes += static_cast<int64_t>(size);
     TrimLocked();
+  }
+
+  void NotePeaksLocked() const {
+    stats_.peak_live_bytes = std::max(stats_.peak_live_bytes, stats_.live_bytes);
+    stats_.peak_held_bytes =
+        std::max(stats_.peak_held_bytes, stats_.live_bytes + stats_.cached_bytes);
   }
 
   void TrimLocked() const {

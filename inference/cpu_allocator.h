@@ -11,10 +11,12 @@
 namespace loflat {
 
 struct CachingAllocatorStats {
-  int64_t hits = 0;          // large allocations served from the cache
-  int64_t misses = 0;        // large allocations that went to the system
-  int64_t cached_bytes = 0;  // held in the cache now (not in use)
-  int64_t live_bytes = 0;    // large blocks in use now
+  int64_t hits = 0;             // large allocations served from the cache
+  int64_t misses = 0;           // large allocations that went to the system
+  int64_t cached_bytes = 0;     // held in the cache now (not in use)
+  int64_t live_bytes = 0;       // large blocks in use now
+  int64_t peak_live_bytes = 0;  // the most large-block bytes in use at once
+  int64_t peak_held_bytes = 0;  // the most large-block bytes held at once, in use and cached
 };
 
 // Installs the caching allocator as LibTorch's CPU allocator (idempotent; later calls only

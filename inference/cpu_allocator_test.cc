@@ -19,6 +19,9 @@ TEST(CachingCpuAllocator, ReusesLargeBlocksAndKeepsValues) {
   const CachingAllocatorStats s1 = CachingCpuAllocatorStats();
   EXPECT_EQ(s1.hits, s0.hits + 1);
   EXPECT_EQ(again.sum().item<double>(), 3.0 * (4 << 20));
+  EXPECT_GE(s1.peak_live_bytes, s1.live_bytes);
+  EXPECT_GE(s1.peak_held_bytes, s1.live_bytes + s1.cached_bytes);
+  EXPECT_GE(s1.peak_held_bytes, s1.peak_live_bytes);
   EXPECT_EQ(before.sum().item<int64_t>(), 999 * 1000 / 2);
   // Products into cached blocks compute the same as ever.
   const torch::Tensor a = torch::randn({600, 700}), b = torch::randn({700, 800});

@@ -141,7 +141,18 @@ FusedBackbone::FusedBackbone(const ResNetFpnImpl& backbone, const BackboneConfig
   layer1_merge_b_ = fold(layers.layer1_merge_b, fine_head_dtype_);
 }
 
-BackboneFeatures FusedBackbone::Forward(const torch::Tensor& image) const {
+BackboneFeatures FusedBackbone::Forward(const torch::Tensor& images) const {
+  if (images.size(0) == 1) return ForwardOne(images);
+  std::vector<torch::Tensor> coarse, fine;
+  for (int64_t i = 0; i < images.size(0); ++i) {
+    BackboneFeatures one = ForwardOne(images.slice(0, i, i + 1));
+    coarse.push_back(std::move(one.coarse));
+    fine.push_back(std::move(one.fine));
+  }
+  return {torch::cat(coarse), torch::cat(fine)};
+}
+
+BackboneFeatures FusedBackbone::ForwardOne(const torch::Tensor& image) const {
   torch::NoGradGuard no_grad;
   torch::Tensor x = ConvertTo(stem_(ToFloat32(image)).relu_(), dtype_);
   if (channels_last_) x = x.contiguous(torch::MemoryFormat::ChannelsLast);

@@ -76,9 +76,13 @@ class FusedBackbone {
  public:
   FusedBackbone(const ResNetFpnImpl& backbone, const BackboneConfig& config,
                 torch::ScalarType dtype, bool channels_last, bool float32_fine_head = false);
-  BackboneFeatures Forward(const torch::Tensor& image) const;
+  // Images [B, 1, H, W], run one at a time: a batch would hold every image's 1/2-resolution
+  // maps at once, and those set the peak memory.
+  BackboneFeatures Forward(const torch::Tensor& images) const;
 
  private:
+  BackboneFeatures ForwardOne(const torch::Tensor& image) const;
+
   struct Block {
     FoldedConv conv1, conv2;
     bool has_downsample = false;

@@ -173,8 +173,12 @@ void BenchConfig(const std::string& name, int width, int height, const BenchOpti
   std::fputs(FormatStageTable(results, peaks, macs, o.fine_matches).c_str(), stdout);
   if (o.accuracy && peaks.conv.count(torch::kBFloat16))
     ReportBf16Agreement(model, width, height, !o.weights.empty());
-  std::printf("peak resident memory so far: %.0f MiB (allocator cache now %.0f MiB)\n",
-              PeakRssMiB(), CachingCpuAllocatorStats().cached_bytes / 1048576.0);
+  const CachingAllocatorStats cache = CachingCpuAllocatorStats();
+  std::printf(
+      "peak resident memory so far: %.0f MiB (large blocks: at most %.0f MiB in use, %.0f MiB "
+      "held with the cache; cache now %.0f MiB)\n",
+      PeakRssMiB(), cache.peak_live_bytes / 1048576.0, cache.peak_held_bytes / 1048576.0,
+      cache.cached_bytes / 1048576.0);
 }
 
 }  // namespace

@@ -7,6 +7,7 @@ find_package(Ceres REQUIRED)
 add_library(loflat_scene_gt
   pose_metrics.cc
   scene_cameras.cc
+  turned_views.cc
 )
 target_include_directories(loflat_scene_gt PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_scene_gt PUBLIC opencv_core Eigen3::Eigen)
@@ -43,6 +44,7 @@ target_link_libraries(loflat_evaluation PUBLIC loflat_inference loflat_scene_gt 
 target_precompile_headers(loflat_evaluation REUSE_FROM loflat_kernels)
 
 loflat_tool(loflat_eval_pairs TORCH LIBS loflat_evaluation loflat_pose_refinement)
+loflat_tool(loflat_turn_images LIBS loflat_scene_gt opencv_imgcodecs)
 
 loflat_add_test(loflat_evaluation_tests TORCH
   SOURCES
@@ -57,6 +59,7 @@ loflat_add_test(loflat_evaluation_tests TORCH
     relative_pose_refinement_test.cc
     scene_cameras_test.cc
     sift_matcher_test.cc
+    turned_views_test.cc
   LIBS loflat_evaluation loflat_pose_refinement loflat_synthetic
   DISCOVERY_TIMEOUT 120
   ENVIRONMENT OMP_NUM_THREADS=2)

@@ -15,6 +15,7 @@ add_library(loflat_inference
   precision_agreement.cc
   stage_benchmark.cc
   threads.cc
+  turn_search.cc
 )
 target_link_libraries(loflat_inference PUBLIC loflat_model ${OpenCV_LIBS} Threads::Threads
                       ${CMAKE_DL_LIBS})
@@ -37,6 +38,7 @@ loflat_add_test(loflat_inference_tests TORCH
     precision_agreement_test.cc
     stage_benchmark_test.cc
     threads_test.cc
+    turn_search_test.cc
   LIBS loflat_inference loflat_synthetic
   DISCOVERY_TIMEOUT 120
   ENVIRONMENT OMP_NUM_THREADS=2)

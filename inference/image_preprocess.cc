@@ -44,20 +44,52 @@ cv::Mat ToGrey8(const cv::Mat& image, const std::string& name) {
   return out;
 }
 
+// A point of a frame of `size` turned 90 degrees clockwise: (x, y) -> (h - 1 - y, x).
+cv::Point2d TurnClockwise(const cv::Point2d& p, const cv::Size& size) {
+  return {size.height - 1 - p.y, p.x};
+}
+
+// The inverse: (x, y) of the turned frame of `turned` size -> (y, w' - 1 - x).
+cv::Point2d TurnCounterClockwise(const cv::Point2d& p, const cv::Size& turned) {
+  return {p.y, turned.width - 1 - p.x};
+}
+
+cv::Size Swapped(const cv::Size& size) {
+  return {size.height, size.width};
+}
+
 }  // namespace
 
-cv::Point2d ImageTransform::ToOriginal(const cv::Point2d& p) const {
+cv::Point2d ImageTransform::ToOriginal(const cv::Point2d& model_px) const {
+  cv::Point2d p = model_px;
+  cv::Size frame = model;
+  for (int k = 0; k < quarter_turns; ++k) {
+    p = TurnCounterClockwise(p, frame);
+    frame = Swapped(frame);
+  }
   return {(p.x + 0.5) * scale_x() - 0.5, (p.y + 0.5) * scale_y() - 0.5};
 }
 
-cv::Point2d ImageTransform::ToModel(const cv::Point2d& p) const {
-  return {(p.x + 0.5) / scale_x() - 0.5, (p.y + 0.5) / scale_y() - 0.5};
+cv::Point2d ImageTransform::ToModel(const cv::Point2d& original_px) const {
+  cv::Point2d p{(original_px.x + 0.5) / scale_x() - 0.5, (original_px.y + 0.5) / scale_y() - 0.5};
+  cv::Size frame = resized();
+  for (int k = 0; k < quarter_turns; ++k) {
+    p = TurnClockwise(p, frame);
+    frame = Swapped(frame);
+  }
+  return p;
 }
 
 torch::Tensor ImageTransform::ToOriginal(const torch::Tensor& model_px) const {
+  torch::Tensor p = model_px;
+  cv::Size frame = model;
+  for (int k = 0; k < quarter_turns; ++k) {
+    p = torch::stack({p.select(1, 1), (frame.width - 1) - p.select(1, 0)}, 1);
+    frame = Swapped(frame);
+  }
   const torch::Tensor scale =
       torch::tensor({scale_x(), scale_y()}, torch::kFloat64).to(model_px.dtype()).view({1, 2});
-  return (model_px + 0.5) * scale - 0.5;
+  return (p + 0.5) * scale - 0.5;
 }
 
 cv::Size ModelInputSize(const cv::Size& original, int resize_longer_side) {
@@ -81,8 +113,13 @@ cv::Size ModelInputSize(const cv::Size& original, int resize_longer_side) {
   return size;
 }
 
-PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side, const std::string& name) {
+PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side, const std::string& name,
+                           int quarter_turns) {
   if (image.empty()) throw std::invalid_argument(name + ": empty image");
+  if (quarter_turns < 0 || quarter_turns > 3) {
+    throw std::invalid_argument(name + ": quarter turns must be 0-3, not " +
+                                std::to_string(quarter_turns));
+  }
   const cv::Mat grey = ToGrey8(image, name);
   PreparedImage prepared;
   prepared.transform.original = grey.size();
@@ -96,6 +133,15 @@ PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side, const s
     resized = grey;
   } else {
     cv::resize(grey, resized, prepared.transform.model, 0, 0, cv::INTER_LINEAR);
+  }
+  if (quarter_turns > 0) {
+    constexpr cv::RotateFlags kTurns[] = {cv::ROTATE_90_CLOCKWISE, cv::ROTATE_180,
+                                          cv::ROTATE_90_COUNTERCLOCKWISE};
+    cv::Mat turned;
+    cv::rotate(resized, turned, kTurns[quarter_turns - 1]);
+    resized = turned;
+    prepared.transform.quarter_turns = quarter_turns;
+    prepared.transform.model = resized.size();
   }
   cv::Mat as_float;
   resized.convertTo(as_float, CV_32F, 1.0 / 255.0);

@@ -13,13 +13,20 @@ namespace loflat {
 constexpr int kMinModelSide = 32;
 
 // Pixel-centre convention: integer coordinates are pixel centres (as cv::resize with
-// INTER_LINEAR assumes), so original = (model + 0.5) * scale - 0.5 per axis.
+// INTER_LINEAR assumes), so original = (model + 0.5) * scale - 0.5 per axis. The model input may
+// also be the resized image turned by quarter_turns x 90 degrees clockwise (a turn search for
+// views the network would otherwise see upside down or sideways); the conversions undo it.
 struct ImageTransform {
   cv::Size original;
-  cv::Size model;
+  cv::Size model;         // the model input, after the turn
+  int quarter_turns = 0;  // 0-3
 
-  double scale_x() const { return static_cast<double>(original.width) / model.width; }
-  double scale_y() const { return static_cast<double>(original.height) / model.height; }
+  // The resized image before its turn.
+  cv::Size resized() const {
+    return quarter_turns % 2 == 0 ? model : cv::Size(model.height, model.width);
+  }
+  double scale_x() const { return static_cast<double>(original.width) / resized().width; }
+  double scale_y() const { return static_cast<double>(original.height) / resized().height; }
   cv::Point2d ToOriginal(const cv::Point2d& model_px) const;
   cv::Point2d ToModel(const cv::Point2d& original_px) const;
   torch::Tensor ToOriginal(const torch::Tensor& model_px) const;  // [M, 2] float
@@ -37,8 +44,9 @@ struct PreparedImage {
 
 // Grey conversion (colour, alpha, 16-bit and float inputs), resize (bilinear) and scaling to
 // [0, 1]. `name` identifies the image in error messages.
+// quarter_turns (0-3) then turns the resized image clockwise.
 PreparedImage PrepareImage(const cv::Mat& image, int resize_longer_side,
-                           const std::string& name = "image");
+                           const std::string& name = "image", int quarter_turns = 0);
 
 // Reads an image file as 8-bit grey. Throws std::runtime_error naming the file if it is
 // missing, empty or cannot be decoded.

@@ -63,6 +63,69 @@ TEST(PrepareImage, CoordinatesFollowTheResize) {
   EXPECT_NEAR(back.y, centre.y, 0.1);
 }
 
+// Without a resize each model pixel of a turned input is the original pixel ToOriginal names,
+// and the tensor conversion agrees with the point one.
+TEST(PrepareImage, TurnedInputsMapBackPixelForPixel) {
+  cv::Mat original(48, 64, CV_8U);
+  cv::randu(original, 0, 256);
+  for (int turns = 0; turns < 4; ++turns) {
+    const PreparedImage prepared = PrepareImage(original, 0, "turned", turns);
+    const cv::Size expected = turns % 2 == 0 ? cv::Size(64, 48) : cv::Size(48, 64);
+    ASSERT_EQ(prepared.transform.model, expected) << turns;
+    ASSERT_EQ(prepared.image.size(3), expected.width);
+    const auto img = prepared.image.accessor<float, 4>();
+    std::vector<double> points;
+    for (int y = 0; y < expected.height; ++y) {
+      for (int x = 0; x < expected.width; ++x) {
+        const cv::Point2d o = prepared.transform.ToOriginal(cv::Point2d(x, y));
+        const int ox = static_cast<int>(std::lround(o.x)), oy = static_cast<int>(std::lround(o.y));
+        ASSERT_NEAR(o.x, ox, 1e-9);
+        ASSERT_NEAR(o.y, oy, 1e-9);
+        ASSERT_EQ(std::lround(img[0][0][y][x] * 255), original.at<uint8_t>(oy, ox))
+            << "turns " << turns << " at " << x << "," << y;
+        const cv::Point2d m = prepared.transform.ToModel(o);
+        ASSERT_NEAR(m.x, x, 1e-9);
+        ASSERT_NEAR(m.y, y, 1e-9);
+        points.push_back(x);
+        points.push_back(y);
+      }
+    }
+    const torch::Tensor pts = torch::from_blob(
+        points.data(), {static_cast<int64_t>(points.size() / 2), 2}, torch::kFloat64);
+    const torch::Tensor mapped = prepared.transform.ToOriginal(pts);
+    const cv::Point2d last =
+        prepared.transform.ToOriginal(cv::Point2d(expected.width - 1, expected.height - 1));
+    EXPECT_NEAR(mapped[-1][0].item<double>(), last.x, 1e-12);
+    EXPECT_NEAR(mapped[-1][1].item<double>(), last.y, 1e-12);
+    EXPECT_NEAR(mapped[7][0].item<double>(), prepared.transform.ToOriginal({7.0, 0.0}).x, 1e-12);
+  }
+  EXPECT_THROW(PrepareImage(original, 0, "turned", 4), std::invalid_argument);
+}
+
+// With a resize too, a blob's centroid in the turned input maps back to where it was drawn.
+TEST(PrepareImage, TurnedAndResizedInputsKeepSubPixelPositions) {
+  const cv::Point2d centre(412.3, 287.6);
+  cv::Mat original(700, 1000, CV_8U);
+  for (int y = 0; y < original.rows; ++y) {
+    for (int x = 0; x < original.cols; ++x) {
+      const double r2 = std::pow(x - centre.x, 2) + std::pow(y - centre.y, 2);
+      original.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(250.0 * std::exp(-r2 / (2 * 36.0)));
+    }
+  }
+  for (int turns = 1; turns < 4; ++turns) {
+    const PreparedImage prepared = PrepareImage(original, 500, "blob", turns);
+    const torch::Tensor img = prepared.image[0][0].to(torch::kFloat64);
+    const torch::Tensor xs = torch::arange(img.size(1), torch::kFloat64).view({1, -1});
+    const torch::Tensor ys = torch::arange(img.size(0), torch::kFloat64).view({-1, 1});
+    const double mass = img.sum().item<double>();
+    const cv::Point2d found((img * xs).sum().item<double>() / mass,
+                            (img * ys).sum().item<double>() / mass);
+    const cv::Point2d back = prepared.transform.ToOriginal(found);
+    EXPECT_NEAR(back.x, centre.x, 0.1) << turns;
+    EXPECT_NEAR(back.y, centre.y, 0.1) << turns;
+  }
+}
+
 TEST(PrepareImage, AcceptsColourSixteenBitAndFloat) {
   cv::Mat colour(64, 80, CV_8UC3, cv::Scalar(10, 200, 30));
   const PreparedImage a = PrepareImage(colour, 0);

@@ -90,9 +90,11 @@ void PairMatcher::RefreshFastPath() {
   }
 }
 
-ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name) {
+ImageFeatures PairMatcher::Extract(const cv::Mat& image, const std::string& name,
+                                   int quarter_turns) {
   torch::NoGradGuard no_grad;
-  const PreparedImage prepared = PrepareImage(image, options_.resize_longer_side, name);
+  const PreparedImage prepared =
+      PrepareImage(image, options_.resize_longer_side, name, quarter_turns);
   ImageFeatures features{network_->ExtractFeatures(prepared.image), prepared.transform, cv::Mat(),
                          torch::Tensor()};
   features.coarse_tokens = network_->ImageTokens(features.maps.coarse);

@@ -52,7 +52,10 @@ class PairMatcher {
  public:
   PairMatcher(LoflatModel model, PairMatcherOptions options);
 
-  ImageFeatures Extract(const cv::Mat& image, const std::string& name = "image");
+  // quarter_turns: the model sees the image turned clockwise by that many 90 degrees; matches
+  // still come in the image's own pixels.
+  ImageFeatures Extract(const cv::Mat& image, const std::string& name = "image",
+                        int quarter_turns = 0);
   std::vector<PointMatch> Match(const ImageFeatures& a, const ImageFeatures& b);
   // What the refinement did in the last Match (all zero when it is off).
   const MatchRefinementStats& last_refinement() const { return last_refinement_; }

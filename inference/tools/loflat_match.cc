@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
@@ -14,6 +15,7 @@
 #include "inference/match_visualization.h"
 #include "inference/pair_matcher.h"
 #include "inference/threads.h"
+#include "inference/turn_search.h"
 #include "model/io/model_loading.h"
 
 namespace loflat {
@@ -34,9 +36,11 @@ cv::Mat ReadColourForPicture(const std::string& path) {
 }
 
 // Refuses a pair whose estimated peak memory exceeds the budget, naming the image that sets the
-// coarse grid and the --resize that would fit.
+// coarse grid and the --resize that would fit. `any_turn_of_b`: b may be matched turned by 90
+// degrees, so the common grid spans both of its orientations.
 void CheckMemoryBudget(PairMatcher& matcher, const cv::Mat& a, const std::string& name_a,
-                       const cv::Mat& b, const std::string& name_b, int64_t budget) {
+                       const cv::Mat& b, const std::string& name_b, bool any_turn_of_b,
+                       int64_t budget) {
   int64_t weight_bytes = 0;
   for (const torch::Tensor& p : matcher.model()->parameters()) {
     weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
@@ -47,8 +51,10 @@ void CheckMemoryBudget(PairMatcher& matcher, const cv::Mat& a, const std::string
   const auto bytes_at = [&](int resize) {
     try {
       const cv::Size sa = ModelInputSize(a.size(), resize), sb = ModelInputSize(b.size(), resize);
-      return EstimatePairPeakBytes(model, std::max(sa.height, sb.height) / 8,
-                                   std::max(sa.width, sb.width) / 8);
+      const int b_height = any_turn_of_b ? std::max(sb.height, sb.width) : sb.height;
+      const int b_width = any_turn_of_b ? b_height : sb.width;
+      return EstimatePairPeakBytes(model, std::max(sa.height, b_height) / 8,
+                                   std::max(sa.width, b_width) / 8);
     } catch (const std::invalid_argument&) {  // an image too small at this size
       return std::numeric_limits<int64_t>::max();
     }
@@ -95,11 +101,28 @@ int Run(const CommandLine& cl) {
               << loaded.model->config().name << "' weights: the matches are not meaningful\n";
   }
   PairMatcher matcher(loaded.model, options);
-  CheckMemoryBudget(matcher, image_a, path_a, image_b, path_b, budget);
+  const bool turn_search = cl.Has("turn_search");
+  CheckMemoryBudget(matcher, image_a, path_a, image_b, path_b, turn_search, budget);
 
   const auto start = std::chrono::steady_clock::now();
-  const std::vector<PointMatch> matches =
-      matcher.Match(matcher.Extract(image_a, path_a), matcher.Extract(image_b, path_b));
+  const ImageFeatures features_a = matcher.Extract(image_a, path_a);
+  std::vector<PointMatch> matches;
+  if (turn_search) {
+    std::map<int, ImageFeatures> turned;
+    const TurnSearchResult search =
+        MatchOverQuarterTurns(matcher, features_a, [&](int turns) -> const ImageFeatures& {
+          return turned.try_emplace(turns, matcher.Extract(image_b, path_b, turns)).first->second;
+        });
+    std::cerr << "loflat_match: turn search: " << path_b << " matched turned by "
+              << 90 * search.quarter_turns << " degrees clockwise (matches per turn:";
+    for (const int count : search.match_counts) {
+      std::cerr << ' ' << (count < 0 ? std::string("-") : std::to_string(count));
+    }
+    std::cerr << ")\n";
+    matches = search.matches;
+  } else {
+    matches = matcher.Match(features_a, matcher.Extract(image_b, path_b));
+  }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -146,6 +169,9 @@ int main(int argc, char** argv) {
        OptionSpec{"out", "FILE", "write 'x_a y_a x_b y_b confidence' lines here (default stdout)"},
        OptionSpec{"viz", "FILE.png", "write a side-by-side picture of the matches"},
        OptionSpec{"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
+       OptionSpec{"turn_search", "",
+                  "also match IMG_B turned by 90, 180 and 270 degrees when it matches poorly, and "
+                  "keep the best turn (matches stay in IMG_B's own pixels)"},
        OptionSpec{"threads", "N", "intra-op threads (default: all cores)"},
        OptionSpec{"max_memory_mb", "MB",
                   "refuse a pair whose estimated peak exceeds this (default: 75% of memory)"}});

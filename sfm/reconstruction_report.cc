@@ -104,6 +104,45 @@ json RefinementJson(const MatcherReport& m) {
   };
 }
 
+// Measures how the verified matches of `database_path` bear out m.model's cameras and warns
+// about those they contradict; a database that cannot be read is a warning too.
+void CheckCameraSupport(MatcherReport& m, const std::string& database_path) {
+  m.camera_support.clear();
+  m.doubted_cameras.clear();
+  if (m.model.images.empty() || database_path.empty()) return;
+  try {
+    m.camera_support =
+        MeasureCameraSupport(m.model, ReadVerifiedPairPoints(database_path, m.model));
+  } catch (const std::exception& e) {
+    m.warnings.push_back(std::string("camera check skipped: ") + e.what());
+    return;
+  }
+  const std::vector<uint32_t> doubted = DoubtedCameras(m.camera_support);
+  std::string names;
+  for (const CameraSupport& s : m.camera_support) {
+    if (std::find(doubted.begin(), doubted.end(), s.image_id) == doubted.end()) continue;
+    m.doubted_cameras.push_back(s.name);
+    names += (names.empty() ? "" : ", ") + s.name + " (" + std::to_string(s.agreeing_pairs) +
+             " of " + std::to_string(s.pairs) + " pairs agree)";
+  }
+  if (!names.empty()) {
+    m.warnings.push_back(std::to_string(doubted.size()) +
+                         " camera(s) contradicted by most of their verified matches: " + names);
+  }
+}
+
+json SupportJson(const MatcherReport& m) {
+  json out = json::array();
+  for (const CameraSupport& s : m.camera_support) {
+    out.push_back({{"name", s.name},
+                   {"pairs", s.pairs},
+                   {"agreeing_pairs", s.agreeing_pairs},
+                   {"matches", s.matches},
+                   {"agreeing_matches", s.agreeing_matches}});
+  }
+  return out;
+}
+
 json MatcherJson(const MatcherReport& m) {
   const ModelStatistics& s = m.statistics;
   json out = {
@@ -124,6 +163,8 @@ json MatcherJson(const MatcherReport& m) {
       {"failed_step", m.failed_step.empty() ? json(nullptr) : json(m.failed_step)},
       {"mapper_exit_code", m.mapper_exit_code},
       {"warnings", m.warnings},
+      {"doubted_cameras", m.doubted_cameras},
+      {"camera_support", SupportJson(m)},
   };
   json stages = json::array();
   for (const StageTime& stage : m.stages) {
@@ -153,6 +194,7 @@ MatcherReport MakeRefinedReport(MatcherReport& unrefined, const RefinementRun& r
   m.model_path = refine.model_dir;
   m.statistics = ComputeStatistics(m.model);
   m.statistics.total_images = m.total_images;
+  CheckCameraSupport(m, m.database_path);
   if (gt != nullptr) m.evaluation = EvaluateModel(m.model, *gt, options);
   if (!refine.unrefined_dir.empty()) unrefined.model_path = refine.unrefined_dir;
   return m;
@@ -163,6 +205,7 @@ MatcherReport MakeMatcherReport(const PipelineRun& run, const std::vector<SceneC
   MatcherReport m;
   m.matcher = run.matcher;
   m.workspace = run.workspace;
+  m.database_path = run.database_path;
   m.stages = run.stages;
   m.failed_step = run.failed_step;
   m.mapper_exit_code = run.mapper_exit_code;
@@ -186,6 +229,7 @@ MatcherReport MakeMatcherReport(const PipelineRun& run, const std::vector<SceneC
     }
   }
   m.statistics.total_images = m.total_images;
+  CheckCameraSupport(m, run.database_path);
   if (gt != nullptr) {
     m.has_ground_truth = true;
     m.evaluation = EvaluateModel(m.model, *gt, options);
@@ -239,6 +283,9 @@ void ModelRows(MarkdownTable& table) {
   table.Row("verified image pairs",
             [](const MatcherReport& m) { return std::to_string(m.verified_pairs); });
   table.Row("models", [](const MatcherReport& m) { return std::to_string(m.num_models); });
+  table.Row("cameras contradicted by their matches", [](const MatcherReport& m) {
+    return m.camera_support.empty() ? std::string("n/a") : std::to_string(m.doubted_cameras.size());
+  });
   table.Row("3D points",
             [](const MatcherReport& m) { return std::to_string(m.statistics.points); });
   // Averages over no points or no images are not zeros.

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "evaluation/scene_cameras.h"
+#include "sfm/camera_support.h"
 #include "sfm/colmap_model.h"
 #include "sfm/model_evaluation.h"
 #include "sfm/model_refinement.h"
@@ -19,6 +20,7 @@ namespace loflat {
 struct MatcherReport {
   std::string matcher;
   std::string workspace;
+  std::string database_path;
   std::string model_path;  // the chosen model's folder; empty if the mapper left none
   int total_images = 0;    // the database's images (the GT's if the database lists none)
   int num_models = 0;
@@ -31,6 +33,10 @@ struct MatcherReport {
   bool has_ground_truth = false;
   ModelEvaluation evaluation;  // against the GT, if has_ground_truth (an empty model scores 0)
   ColmapModel model;           // the chosen model, for the plots (not written to the report)
+  // How the database's verified matches bear out each registered camera (camera_support.h),
+  // and the cameras they contradict; empty without a model or a readable database.
+  std::vector<CameraSupport> camera_support;
+  std::vector<std::string> doubted_cameras;
   // --refine: this entry is the refined model of `refined_from` (whose entry has the model
   // before refinement); `refinement` holds the track refinement figures and the stage times.
   bool refined = false;

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "colmap/colmap_database.h"
 #include "sfm/report_plots.h"
 
 namespace loflat {
@@ -263,6 +264,66 @@ TEST_F(ReportTest, RefinedEntryScoresTheRefinedModelAndKeepsTheUnrefinedOne) {
   EXPECT_NE(md.find("| | loflat | loflat+refine |"), std::string::npos) << md;
   EXPECT_NE(md.find("| time: point_triangulator | - | 2.0 s |"), std::string::npos) << md;
   EXPECT_NE(md.find("moved 77/90 observations"), std::string::npos) << md;
+}
+
+// The database the model was mapped from: its cameras, images, keypoints (the points2D) and a
+// verified geometry of every pair whose inliers are the shared points.
+void WriteDatabaseOf(const ColmapModel& model, const std::string& path) {
+  ColmapDatabase db = ColmapDatabase::Open(path, true);
+  for (const auto& [id, c] : model.cameras) {
+    CameraRow camera;
+    camera.camera_id = c.camera_id;
+    camera.model_id = c.model_id;
+    camera.width = c.width, camera.height = c.height;
+    camera.params = c.params;
+    db.AddCamera(camera);
+  }
+  for (const auto& [id, image] : model.images) {
+    db.AddImage({id, image.name, image.camera_id});
+    Keypoints2D keypoints;
+    for (const Eigen::Vector2d& p : image.points2D) {
+      keypoints.push_back({static_cast<float>(p.x()), static_cast<float>(p.y())});
+    }
+    db.WriteKeypoints(id, keypoints);
+  }
+  for (const auto& [a, image_a] : model.images) {
+    for (const auto& [b, image_b] : model.images) {
+      if (b <= a) continue;
+      TwoViewGeometryRow geometry;
+      geometry.config = 2;
+      for (uint32_t k = 0; k < image_a.points2D.size(); ++k) geometry.inliers.push_back({k, k});
+      db.WriteTwoViewGeometry(a, b, geometry);
+    }
+  }
+}
+
+TEST_F(ReportTest, CamerasTheMatchesContradictAreNamed) {
+  PipelineRun run = RunWithTwoModels();
+  run.database_path = (dir_ / "database.db").string();
+  ColmapModel model = ReadColmapModel(run.sparse_dir + "/1");
+  WriteDatabaseOf(model, run.database_path);
+  const MatcherReport right = MakeMatcherReport(run, &gt_);
+  ASSERT_EQ(right.camera_support.size(), 4u);
+  for (const CameraSupport& s : right.camera_support) EXPECT_EQ(s.agreeing_pairs, 3);
+  EXPECT_TRUE(right.doubted_cameras.empty());
+
+  // The mapper's model with one camera turned 15 degrees about its centre.
+  ModelImage& wrong = model.images.rbegin()->second;
+  const Eigen::Vector3d centre = wrong.Centre();
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.26, Eigen::Vector3d::UnitY()) * wrong.R();
+  wrong.q = Eigen::Quaterniond(R);
+  wrong.t = -R * centre;
+  WriteColmapModelBinary(model, run.sparse_dir + "/1");
+  const MatcherReport doubted = MakeMatcherReport(run, &gt_);
+  EXPECT_EQ(doubted.doubted_cameras, std::vector<std::string>{wrong.name});
+  ReconstructionReport report;
+  report.matchers = {doubted};
+  const json j = json::parse(ReportJson(report));
+  EXPECT_EQ(j["matchers"][0]["doubted_cameras"][0], wrong.name);
+  EXPECT_EQ(j["matchers"][0]["camera_support"].size(), 4u);
+  const std::string md = ReportMarkdown(report);
+  EXPECT_NE(md.find("| cameras contradicted by their matches | 1 |"), std::string::npos) << md;
+  EXPECT_NE(md.find(wrong.name + " (0 of 3 pairs agree)"), std::string::npos) << md;
 }
 
 TEST_F(ReportTest, WithoutGroundTruthThereAreNoGroundTruthFigures) {

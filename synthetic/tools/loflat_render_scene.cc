@@ -24,6 +24,7 @@
 
 #include "common/command_line.h"
 #include "common/image_files.h"
+#include "synthetic/object_world.h"
 #include "synthetic/scene_rendering.h"
 
 namespace loflat {
@@ -40,6 +41,7 @@ struct Options {
   int max_textures = 64;
   double step_deg = 10;
   bool photometric = false;
+  bool objects = false;  // an object ring (object_world.h) instead of the courtyard
 };
 
 // Up to `max` photographs under `dir`, chosen by the seed (all of them if fewer).
@@ -107,16 +109,33 @@ cv::Mat DepthMillimetres(const cv::Mat& depth) {
   return mm;
 }
 
-void Run(const Options& o) {
-  const TexturePool pool = LoadTextures(o);
+PlanarWorld Courtyard(const Options& o, const TexturePool& pool) {
   WorldOptions world_options;
   world_options.box_radius = 4.5;  // keeps the boxes inside the orbit
-  const PlanarWorld world = PlanarWorld::Random(o.seed, world_options, pool);
+  return PlanarWorld::Random(o.seed, world_options, pool);
+}
+
+// The object cluster, with the orbit set to a ring 3.5 cluster radii out at eye height, looking
+// at the cluster's middle.
+PlanarWorld ObjectRing(const Options& o, const TexturePool& pool, OrbitOptions& orbit) {
+  ObjectWorldOptions options;
+  options.grey = false;
+  ObjectWorld scene = RandomObjectWorld(o.seed, options, pool);
+  orbit.radius = 3.5 * scene.cluster_radius;
+  orbit.height = 1.5;
+  orbit.target = {0, 0, 0.3};
+  orbit.focal_factor = 0.9;
+  return std::move(scene.world);
+}
+
+void Run(const Options& o) {
+  const TexturePool pool = LoadTextures(o);
   OrbitOptions orbit;
   orbit.views = o.views;
   orbit.size = o.size;
   orbit.step_deg = o.step_deg;
   orbit.start_deg = (o.seed % 360);
+  const PlanarWorld world = o.objects ? ObjectRing(o, pool, orbit) : Courtyard(o, pool);
   const std::vector<SceneCameraModel> cameras = OrbitCameras(world, orbit);
   for (const char* sub : {"images", "depth", "gt"}) CreateDirectory(o.out_dir / sub);
   std::mt19937 rng(o.seed ^ 0x9e3779b9u);
@@ -151,7 +170,10 @@ int main(int argc, char** argv) {
                   "(default: procedural textures)"},
        OptionSpec{"max_textures", "N", "photographs drawn from DIR (default 64)"},
        OptionSpec{"step", "DEG", "azimuth between consecutive views (default 10)"},
-       OptionSpec{"photometric", "", "mild exposure, gamma and noise changes per view"}});
+       OptionSpec{"photometric", "", "mild exposure, gamma and noise changes per view"},
+       OptionSpec{"objects", "",
+                  "a ring of cameras around a cluster of objects (some identical: repeated "
+                  "structure) instead of the courtyard orbit"}});
   return loflat::RunTool("loflat_render_scene", cl, [&] {
     cl.Parse(argc, argv);
     if (cl.help_requested()) {
@@ -172,7 +194,8 @@ int main(int argc, char** argv) {
     o.seed = static_cast<uint32_t>(cl.GetInt("seed", 0, 0, 2147483647));
     o.textures = cl.Get("textures");
     o.max_textures = cl.GetInt("max_textures", o.max_textures, 1, 100000);
-    o.step_deg = cl.GetDouble("step", o.step_deg, 1.0, 30.0);
+    o.step_deg = cl.GetDouble("step", o.step_deg, 1.0, 45.0);
+    o.objects = cl.Has("objects");
     o.photometric = cl.Has("photometric");
     if (o.views * o.step_deg > 360.0) {
       throw loflat::UsageError("--views x --step must not exceed 360 degrees");

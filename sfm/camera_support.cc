@@ -117,7 +117,7 @@ std::vector<uint32_t> DoubtedCameras(const std::vector<CameraSupport>& support,
                                      const CameraSupportOptions& options) {
   std::vector<uint32_t> doubted;
   for (const CameraSupport& s : support) {
-    if (s.pairs >= 2 && s.agreeing_pairs < options.min_agreeing_pairs * s.pairs) {
+    if (s.pairs >= 2 && s.agreeing_matches < options.min_agreeing_matches * s.matches) {
       doubted.push_back(s.image_id);
     }
   }

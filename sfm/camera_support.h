@@ -30,8 +30,10 @@ struct CameraSupport {
 
 struct CameraSupportOptions {
   double max_error_px = 4.0;  // epipolar (Sampson) distance of a match the poses explain
-  // A camera is doubted when fewer than this share of its pairs agree with the model.
-  double min_agreeing_pairs = 0.5;
+  // A camera is doubted when the poses explain less than this share of its verified matches.
+  // Counted over matches, not pairs: in a ring every view also has false pairs with the views
+  // opposite, whose few matches contradict even a right camera.
+  double min_agreeing_matches = 0.5;
 };
 
 // The normalised image coordinates (z = 1) that ProjectToPixel maps to `pixel`, by Gauss-Newton
@@ -49,8 +51,8 @@ std::vector<CameraSupport> MeasureCameraSupport(const ColmapModel& model,
                                                 const std::vector<PairPoints>& pairs,
                                                 const CameraSupportOptions& options = {});
 
-// The images the measure doubts: at least two verified pairs, and fewer than
-// options.min_agreeing_pairs of them agreeing with the model.
+// The images the measure doubts: verified pairs with at least two other registered images, and
+// less than options.min_agreeing_matches of their matches explained by the model.
 std::vector<uint32_t> DoubtedCameras(const std::vector<CameraSupport>& support,
                                      const CameraSupportOptions& options = {});
 

@@ -118,6 +118,26 @@ TEST_F(CameraSupportTest, RightCamerasAreSupportedByEveryPair) {
   EXPECT_TRUE(DoubtedCameras(support).empty());
 }
 
+// A view of a ring also has false pairs (with the views opposite): a few random matches each.
+// They contradict the model, yet the camera's many true matches keep it.
+TEST_F(CameraSupportTest, FewFalseMatchesDoNotDoubtARightCamera) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> x(0, 640), y(0, 480);
+  for (int k = 0; k < 5; ++k) {
+    PairPoints false_pair{1, static_cast<uint32_t>(2 + k % 3), {}, {}};
+    for (int m = 0; m < 20; ++m) {
+      false_pair.a.emplace_back(x(rng), y(rng));
+      false_pair.b.emplace_back(x(rng), y(rng));
+    }
+    pairs_.push_back(false_pair);
+  }
+  const std::vector<CameraSupport> support = MeasureCameraSupport(model_, pairs_);
+  EXPECT_EQ(support[0].pairs, 8);
+  EXPECT_LT(support[0].agreeing_pairs, 4);  // most of its pairs disagree
+  EXPECT_GE(support[0].agreeing_matches, 600);
+  EXPECT_TRUE(DoubtedCameras(support).empty());
+}
+
 TEST_F(CameraSupportTest, ATurnedCameraIsDoubtedAndTheOthersAreNot) {
   // Camera 3 turned by 20 degrees about its own centre: its matches with every other camera
   // now contradict the model.

@@ -122,8 +122,10 @@ void CheckCameraSupport(MatcherReport& m, const std::string& database_path) {
   for (const CameraSupport& s : m.camera_support) {
     if (std::find(doubted.begin(), doubted.end(), s.image_id) == doubted.end()) continue;
     m.doubted_cameras.push_back(s.name);
-    names += (names.empty() ? "" : ", ") + s.name + " (" + std::to_string(s.agreeing_pairs) +
-             " of " + std::to_string(s.pairs) + " pairs agree)";
+    const int percent =
+        static_cast<int>(std::lround(100.0 * s.agreeing_matches / std::max<int64_t>(1, s.matches)));
+    names += (names.empty() ? "" : ", ") + s.name + " (" + std::to_string(percent) + "% of " +
+             std::to_string(s.matches) + " matches in " + std::to_string(s.pairs) + " pairs agree)";
   }
   if (!names.empty()) {
     m.warnings.push_back(std::to_string(doubted.size()) +

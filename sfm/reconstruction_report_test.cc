@@ -323,7 +323,9 @@ TEST_F(ReportTest, CamerasTheMatchesContradictAreNamed) {
   EXPECT_EQ(j["matchers"][0]["camera_support"].size(), 4u);
   const std::string md = ReportMarkdown(report);
   EXPECT_NE(md.find("| cameras contradicted by their matches | 1 |"), std::string::npos) << md;
-  EXPECT_NE(md.find(wrong.name + " (0 of 3 pairs agree)"), std::string::npos) << md;
+  const size_t named = md.find("contradicted by most of their verified matches: " + wrong.name);
+  ASSERT_NE(named, std::string::npos) << md;
+  EXPECT_NE(md.find("% of 90 matches in 3 pairs agree)", named), std::string::npos) << md;
 }
 
 TEST_F(ReportTest, WithoutGroundTruthThereAreNoGroundTruthFigures) {

@@ -11,6 +11,7 @@
 #include <set>
 
 #include "colmap/camera_models.h"
+#include "colmap/database_schema_frames.h"
 #include "colmap/sqlite_statement.h"
 
 // COLMAP's blobs are little-endian; the code below copies them as they are in memory.
@@ -23,65 +24,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// The COLMAP 3.8 schema, table by table in the order `colmap database_creator` creates them
-// (src/base/database.cc@3.8, Create*Table). Same tables, columns, types and constraints.
-const char* const kCreateSchemaSql[] = {
-    "CREATE TABLE cameras (camera_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, model INTEGER NOT "
-    "NULL, width INTEGER NOT NULL, height INTEGER NOT NULL, params BLOB, prior_focal_length "
-    "INTEGER NOT NULL)",
-    "CREATE TABLE images (image_id INTEGER PRIMARY KEY AUTOINCREMENT NOT NULL, name TEXT NOT NULL "
-    "UNIQUE, camera_id INTEGER NOT NULL, prior_qw REAL, prior_qx REAL, prior_qy REAL, prior_qz "
-    "REAL, prior_tx REAL, prior_ty REAL, prior_tz REAL, CONSTRAINT image_id_check CHECK(image_id "
-    ">= 0 and image_id < 2147483647), FOREIGN KEY(camera_id) REFERENCES cameras(camera_id))",
-    "CREATE UNIQUE INDEX index_name ON images(name)",
-    "CREATE TABLE keypoints (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols "
-    "INTEGER NOT NULL, data BLOB, FOREIGN KEY(image_id) REFERENCES images(image_id) ON DELETE "
-    "CASCADE)",
-    "CREATE TABLE descriptors (image_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols "
-    "INTEGER NOT NULL, data BLOB, FOREIGN KEY(image_id) REFERENCES images(image_id) ON DELETE "
-    "CASCADE)",
-    "CREATE TABLE matches (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols "
-    "INTEGER NOT NULL, data BLOB)",
-    "CREATE TABLE two_view_geometries (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT "
-    "NULL, cols INTEGER NOT NULL, data BLOB, config INTEGER NOT NULL, F BLOB, E BLOB, H BLOB, qvec "
-    "BLOB, tvec BLOB)",
-};
-
-struct TableColumns {
-  const char* table;
-  std::vector<std::string> columns;  // in 3.8's order
-};
-
-const std::vector<TableColumns>& ExpectedColumns() {
-  static const std::vector<TableColumns> tables = {
-      {"cameras", {"camera_id", "model", "width", "height", "params", "prior_focal_length"}},
-      {"images",
-       {"image_id", "name", "camera_id", "prior_qw", "prior_qx", "prior_qy", "prior_qz", "prior_tx",
-        "prior_ty", "prior_tz"}},
-      {"keypoints", {"image_id", "rows", "cols", "data"}},
-      {"descriptors", {"image_id", "rows", "cols", "data"}},
-      {"matches", {"pair_id", "rows", "cols", "data"}},
-      {"two_view_geometries",
-       {"pair_id", "rows", "cols", "data", "config", "F", "E", "H", "qvec", "tvec"}},
-  };
-  return tables;
-}
-
-// Tables of the rig/frame schema of COLMAP 3.12+ (and pose_priors of 3.10+), which 3.8 lacks.
-const char* const kNewerColmapTables[] = {"rigs", "rig_sensors", "frames", "frame_data",
-                                          "pose_priors"};
-
-// two_view_geometries columns COLMAP 3.8 adds to older databases (Database::UpdateSchema).
-constexpr size_t kTwoViewMandatoryColumns = 5;
-
 std::string Quoted(const std::string& path) {
   return "database '" + path + "'";
-}
-
-std::string JoinNames(const std::vector<std::string>& names) {
-  std::string joined;
-  for (const std::string& name : names) joined += (joined.empty() ? "" : ", ") + name;
-  return joined;
 }
 
 // Converts SqliteError into DatabaseError with the database path and what was being done.
@@ -106,70 +50,18 @@ bool HasSqliteHeader(const std::string& path) {
   return file.gcount() == sizeof(header) && std::memcmp(header, kMagic, sizeof(header)) == 0;
 }
 
-std::set<std::string> TableNames(sqlite3* db) {
-  std::set<std::string> names;
-  SqliteStatement stmt(db, "SELECT name FROM sqlite_master WHERE type = 'table'");
-  while (stmt.Step()) names.insert(stmt.ColumnText(0));
-  return names;
-}
-
-std::vector<std::string> ColumnNames(sqlite3* db, const std::string& table) {
-  std::vector<std::string> names;
-  SqliteStatement stmt(db, "PRAGMA table_info(" + table + ")");
-  while (stmt.Step()) names.push_back(stmt.ColumnText(1));
-  return names;
-}
-
 int64_t PragmaInt(sqlite3* db, const std::string& pragma) {
   SqliteStatement stmt(db, "PRAGMA " + pragma);
   return stmt.Step() ? stmt.ColumnInt64(0) : 0;
 }
 
-// Throws DatabaseError unless the tables and columns are those of COLMAP 3.8 (two_view_geometries
-// may lack the trailing F/E/H/qvec/tvec columns, which Open then adds like COLMAP does).
-void ValidateSchema(sqlite3* db, const std::string& path, const std::set<std::string>& tables) {
-  const std::string newer_hint =
-      ": it has the schema of a newer COLMAP, which COLMAP 3.8 cannot read. Use a database "
-      "made by COLMAP 3.8 (or let this tool create a new one)";
-  for (const char* table : kNewerColmapTables) {
-    if (tables.count(table) > 0) {
-      throw DatabaseError(Quoted(path) + " has a '" + table + "' table" + newer_hint);
-    }
-  }
-  std::vector<std::string> missing;
-  for (const TableColumns& expected : ExpectedColumns()) {
-    if (tables.count(expected.table) == 0) missing.push_back(expected.table);
-  }
-  if (!missing.empty()) {
-    throw DatabaseError(Quoted(path) + " is not a COLMAP 3.8 database: missing table(s) " +
-                        JoinNames(missing));
-  }
-  for (const TableColumns& expected : ExpectedColumns()) {
-    const std::vector<std::string> columns = ColumnNames(db, expected.table);
-    const std::string table = expected.table;
-    if (table == "images" &&
-        std::find(columns.begin(), columns.end(), "prior_qw") == columns.end()) {
-      throw DatabaseError(Quoted(path) + ": table images has no prior_qw column" + newer_hint);
-    }
-    bool ok = columns == expected.columns;
-    if (table == "two_view_geometries") {
-      ok = columns.size() >= kTwoViewMandatoryColumns &&
-           columns.size() <= expected.columns.size() &&
-           std::equal(columns.begin(), columns.end(), expected.columns.begin());
-    }
-    if (!ok) {
-      throw DatabaseError(Quoted(path) + " is not a COLMAP 3.8 database: table " + table +
-                          " has columns (" + JoinNames(columns) + "), COLMAP 3.8 expects (" +
-                          JoinNames(expected.columns) + ")");
-    }
-  }
-}
-
-void CreateSchema(sqlite3* db) {
+// What a database of schema `schema` gets when it is created: the release's tables and its
+// user_version.
+void CreateSchema(sqlite3* db, DatabaseSchema schema, int user_version) {
   SqliteExec(db, "BEGIN IMMEDIATE");
   try {
-    for (const char* sql : kCreateSchemaSql) SqliteExec(db, sql);
-    SqliteExec(db, "PRAGMA user_version = " + std::to_string(kColmapSchemaVersion));
+    for (const std::string& sql : CreateSchemaSql(schema)) SqliteExec(db, sql);
+    SqliteExec(db, "PRAGMA user_version = " + std::to_string(user_version));
     SqliteExec(db, "COMMIT");
   } catch (...) {
     sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
@@ -177,24 +69,48 @@ void CreateSchema(sqlite3* db) {
   }
 }
 
-// What COLMAP 3.8 does to every database it opens (Database::UpdateSchema).
-void UpdateSchema(sqlite3* db) {
-  const std::vector<std::string> columns = ColumnNames(db, "two_view_geometries");
-  const std::vector<std::string>& expected = ExpectedColumns().back().columns;
-  SqliteExec(db, "BEGIN IMMEDIATE");
+// Every release adds the two_view_geometries columns of COLMAP 3.5 to older databases and raises
+// user_version to its own on opening; this is done before the first write, not on opening, so
+// that a refused run leaves the file as it was.
+void UpgradeSchema(sqlite3* db, const DetectedSchema& schema) {
+  const int user_version = schema.schema == DatabaseSchema::kColmap38 ? 3800 : 3900;
+  SqliteExec(db, "SAVEPOINT loflat_upgrade");
   try {
-    for (size_t i = columns.size(); i < expected.size(); ++i) {
-      SqliteExec(db, "ALTER TABLE two_view_geometries ADD COLUMN " + expected[i] + " BLOB");
+    for (const std::string& column : schema.missing_two_view_columns) {
+      SqliteExec(db, "ALTER TABLE two_view_geometries ADD COLUMN " + column + " BLOB");
     }
-    if (PragmaInt(db, "user_version") < kColmapSchemaVersion) {
-      SqliteExec(db, "PRAGMA user_version = " + std::to_string(kColmapSchemaVersion));
+    if (PragmaInt(db, "user_version") < user_version) {
+      SqliteExec(db, "PRAGMA user_version = " + std::to_string(user_version));
     }
-    SqliteExec(db, "COMMIT");
+    SqliteExec(db, "RELEASE loflat_upgrade");
   } catch (...) {
-    sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
+    sqlite3_exec(db, "ROLLBACK TO loflat_upgrade; RELEASE loflat_upgrade", nullptr, nullptr,
+                 nullptr);
     throw;
   }
 }
+
+// Makes several statements of one database call atomic, inside or outside a transaction.
+class Savepoint {
+ public:
+  explicit Savepoint(sqlite3* db) : db_(db) { SqliteExec(db_, "SAVEPOINT loflat_write"); }
+  Savepoint(const Savepoint&) = delete;
+  Savepoint& operator=(const Savepoint&) = delete;
+  ~Savepoint() {
+    if (!released_) {
+      sqlite3_exec(db_, "ROLLBACK TO loflat_write; RELEASE loflat_write", nullptr, nullptr,
+                   nullptr);
+    }
+  }
+  void Release() {
+    SqliteExec(db_, "RELEASE loflat_write");
+    released_ = true;
+  }
+
+ private:
+  sqlite3* db_;
+  bool released_ = false;
+};
 
 using Mat3 = std::array<double, 9>;
 
@@ -327,13 +243,18 @@ void ColmapDatabase::Transaction::Commit() {
 ColmapDatabase::ColmapDatabase(sqlite3* db, std::string path) : db_(db), path_(std::move(path)) {}
 
 ColmapDatabase::ColmapDatabase(ColmapDatabase&& other) noexcept
-    : db_(std::exchange(other.db_, nullptr)), path_(std::move(other.path_)) {}
+    : db_(std::exchange(other.db_, nullptr)),
+      path_(std::move(other.path_)),
+      schema_(std::move(other.schema_)),
+      prepared_for_writing_(other.prepared_for_writing_) {}
 
 ColmapDatabase& ColmapDatabase::operator=(ColmapDatabase&& other) noexcept {
   if (this != &other) {
     Close();
     db_ = std::exchange(other.db_, nullptr);
     path_ = std::move(other.path_);
+    schema_ = std::move(other.schema_);
+    prepared_for_writing_ = other.prepared_for_writing_;
   }
   return *this;
 }
@@ -354,7 +275,7 @@ void ColmapDatabase::Fail(const std::string& what) const {
 }
 
 ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_missing,
-                                    int busy_timeout_ms) {
+                                    int busy_timeout_ms, const ColmapRelease& create_as) {
   std::error_code ec;
   const fs::file_status status = fs::status(path, ec);
   bool is_new = false;
@@ -391,19 +312,23 @@ ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_miss
   try {
     bool needs_schema = is_new;
     if (!is_new) {
-      // Lock check and validation inside one write transaction that is rolled back: another
-      // writer makes BEGIN IMMEDIATE fail, and nothing is written to a file we may refuse.
+      // Lock check and schema detection inside one write transaction that is rolled back:
+      // another writer makes BEGIN IMMEDIATE fail, and nothing is written to a file we may refuse.
       Guarded(path, "checking the schema", [&] {
         SqliteExec(raw, "BEGIN IMMEDIATE");
         try {
-          const std::set<std::string> tables = TableNames(raw);
+          const TableColumnMap tables = ReadTableColumns(raw);
           if (tables.empty()) {
             if (!create_if_missing) {
               throw DatabaseError(Quoted(path) + " is an SQLite database without any table");
             }
             needs_schema = true;
           } else {
-            ValidateSchema(raw, path, tables);
+            try {
+              db.schema_ = DetectSchema(tables, static_cast<int>(PragmaInt(raw, "user_version")));
+            } catch (const std::runtime_error& e) {
+              throw DatabaseError(Quoted(path) + " " + e.what());
+            }
           }
         } catch (...) {
           sqlite3_exec(raw, "ROLLBACK", nullptr, nullptr, nullptr);
@@ -413,13 +338,15 @@ ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_miss
       });
     }
     Guarded(path, "setting up the database", [&] {
-      // COLMAP 3.8 opens every database in WAL mode (measured: database_creator leaves it so).
-      SqliteExec(raw, "PRAGMA journal_mode = WAL");
       if (needs_schema) {
-        CreateSchema(raw);
-      } else {
-        UpdateSchema(raw);
+        // COLMAP opens every database in WAL mode (measured: database_creator leaves it so).
+        SqliteExec(raw, "PRAGMA journal_mode = WAL");
+        const DatabaseSchema schema = SchemaOfRelease(create_as);
+        CreateSchema(raw, schema, UserVersionOfRelease(create_as));
+        db.schema_ = DetectedSchema{schema, schema == DatabaseSchema::kColmap38, {}};
+        db.prepared_for_writing_ = true;
       }
+      // Settings of this connection only: the file stays as it is until the first write.
       SqliteExec(raw, "PRAGMA foreign_keys = ON");
       SqliteExec(raw, "PRAGMA temp_store = MEMORY");
       // NORMAL (COLMAP uses OFF): with WAL a killed process loses nothing that was committed.
@@ -435,7 +362,27 @@ ColmapDatabase ColmapDatabase::Open(const std::string& path, bool create_if_miss
   return db;
 }
 
+void ColmapDatabase::PrepareForWriting() {
+  if (prepared_for_writing_) return;
+  Guarded(path_, "preparing the database for writing", [&] {
+    // Like COLMAP, WAL mode; it cannot be switched inside a transaction, which only a caller of
+    // handle() can have opened, and is then switched at the next call outside one.
+    if (sqlite3_get_autocommit(db_) == 0) return;
+    SqliteExec(db_, "PRAGMA journal_mode = WAL");
+    UpgradeSchema(db_, schema_);
+    schema_.missing_two_view_columns.clear();
+    prepared_for_writing_ = true;
+  });
+}
+
+std::string ColmapDatabase::TwoViewColumn(const std::string& column) const {
+  const auto& missing = schema_.missing_two_view_columns;
+  const bool absent = std::find(missing.begin(), missing.end(), column) != missing.end();
+  return absent ? "NULL" : column;
+}
+
 ColmapDatabase::Transaction ColmapDatabase::BeginTransaction() {
+  PrepareForWriting();
   return Transaction(db_, path_);
 }
 
@@ -460,7 +407,9 @@ camera_t ColmapDatabase::AddCamera(const CameraRow& camera) {
     Fail("cannot add camera: size " + std::to_string(camera.width) + "x" +
          std::to_string(camera.height) + " is not positive");
   }
+  PrepareForWriting();
   return Guarded(path_, "adding a camera", [&] {
+    Savepoint savepoint(db_);
     SqliteStatement stmt(db_,
                          "INSERT INTO cameras(camera_id, model, width, height, params, "
                          "prior_focal_length) VALUES(?, ?, ?, ?, ?, ?)");
@@ -475,7 +424,10 @@ camera_t ColmapDatabase::AddCamera(const CameraRow& camera) {
         .BindBlob(5, camera.params.data(), camera.params.size() * sizeof(double))
         .BindInt64(6, camera.prior_focal_length ? 1 : 0);
     stmt.Run();
-    return static_cast<camera_t>(sqlite3_last_insert_rowid(db_));
+    const auto camera_id = static_cast<camera_t>(sqlite3_last_insert_rowid(db_));
+    if (HasRigsAndFrames(schema_.schema)) EnsureCameraRig(db_, camera_id);
+    savepoint.Release();
+    return camera_id;
   });
 }
 
@@ -518,7 +470,9 @@ image_t ColmapDatabase::AddImage(const ImageRow& image) {
     Fail("cannot add image '" + image.name + "': image_id " + std::to_string(image.image_id) +
          " is not below " + std::to_string(kMaxNumImages));
   }
+  PrepareForWriting();
   return Guarded(path_, "adding image '" + image.name + "'", [&] {
+    Savepoint savepoint(db_);
     SqliteStatement camera(db_, "SELECT 1 FROM cameras WHERE camera_id = ?");
     camera.BindInt64(1, image.camera_id);
     if (!camera.Step()) {
@@ -539,7 +493,10 @@ image_t ColmapDatabase::AddImage(const ImageRow& image) {
     }
     stmt.BindText(2, image.name).BindInt64(3, image.camera_id);
     stmt.Run();
-    return static_cast<image_t>(sqlite3_last_insert_rowid(db_));
+    const auto image_id = static_cast<image_t>(sqlite3_last_insert_rowid(db_));
+    if (HasRigsAndFrames(schema_.schema)) AddImageFrame(db_, image_id, image.camera_id);
+    savepoint.Release();
+    return image_id;
   });
 }
 
@@ -567,9 +524,13 @@ bool ColmapDatabase::ExistsImage(image_t image_id) const {
 }
 
 void ColmapDatabase::DeleteImage(image_t image_id) {
+  PrepareForWriting();
   Guarded(path_, "deleting image " + std::to_string(image_id), [&] {
+    Savepoint savepoint(db_);
+    if (HasRigsAndFrames(schema_.schema)) DeleteImageFrames(db_, image_id);
     SqliteStatement stmt(db_, "DELETE FROM images WHERE image_id = ?");
     stmt.BindInt64(1, image_id).Run();
+    savepoint.Release();
   });
 }
 
@@ -583,6 +544,7 @@ void ColmapDatabase::CheckImageExists(image_t image_id, const char* action) cons
 // --- keypoints and descriptors ---
 
 void ColmapDatabase::WriteKeypoints(image_t image_id, const Keypoints2D& keypoints) {
+  PrepareForWriting();
   CheckImageExists(image_id, "write keypoints");
   for (const auto& kp : keypoints) {
     if (!std::isfinite(kp[0]) || !std::isfinite(kp[1])) {
@@ -644,6 +606,7 @@ int64_t ColmapDatabase::NumDescriptors(image_t image_id) const {
 }
 
 void ColmapDatabase::DeleteKeypoints(image_t image_id) {
+  PrepareForWriting();
   Guarded(path_, "deleting keypoints of image " + std::to_string(image_id), [&] {
     SqliteStatement stmt(db_, "DELETE FROM keypoints WHERE image_id = ?");
     stmt.BindInt64(1, image_id).Run();
@@ -651,6 +614,7 @@ void ColmapDatabase::DeleteKeypoints(image_t image_id) {
 }
 
 void ColmapDatabase::DeleteDescriptors(image_t image_id) {
+  PrepareForWriting();
   Guarded(path_, "deleting descriptors of image " + std::to_string(image_id), [&] {
     SqliteStatement stmt(db_, "DELETE FROM descriptors WHERE image_id = ?");
     stmt.BindInt64(1, image_id).Run();
@@ -690,6 +654,7 @@ void ColmapDatabase::CheckPairIndices(image_t a, image_t b, const IndexPairs& ab
 }
 
 void ColmapDatabase::WriteMatches(image_t a, image_t b, const IndexPairs& ab) {
+  PrepareForWriting();
   const StoredPair pair = Orient(path_, a, b);
   CheckImageExists(a, "write matches");
   CheckImageExists(b, "write matches");
@@ -731,6 +696,7 @@ bool ColmapDatabase::HasMatches(image_t a, image_t b) const {
 }
 
 void ColmapDatabase::DeleteMatches(image_t a, image_t b) {
+  PrepareForWriting();
   const StoredPair pair = Orient(path_, a, b);
   Guarded(path_, "deleting matches of " + PairName(a, b), [&] {
     SqliteStatement stmt(db_, "DELETE FROM matches WHERE pair_id = ?");
@@ -740,6 +706,7 @@ void ColmapDatabase::DeleteMatches(image_t a, image_t b) {
 
 void ColmapDatabase::WriteTwoViewGeometry(image_t a, image_t b,
                                           const TwoViewGeometryRow& geometry) {
+  PrepareForWriting();
   const StoredPair pair = Orient(path_, a, b);
   if (geometry.config < kTwoViewUndefined || geometry.config > kTwoViewMultiple) {
     Fail("two-view geometry of " + PairName(a, b) + ": config " + std::to_string(geometry.config) +
@@ -771,9 +738,11 @@ std::optional<TwoViewGeometryRow> ColmapDatabase::ReadTwoViewGeometry(image_t a,
   const StoredPair pair = Orient(path_, a, b);
   return Guarded(path_, "reading the two-view geometry of " + PairName(a, b), [&] {
     std::optional<TwoViewGeometryRow> result;
-    SqliteStatement stmt(db_,
-                         "SELECT rows, cols, data, config, F, E, H, qvec, tvec FROM "
-                         "two_view_geometries WHERE pair_id = ?");
+    std::string columns;
+    for (const char* column : {"F", "E", "H", "qvec", "tvec"})
+      columns += ", " + TwoViewColumn(column);
+    SqliteStatement stmt(db_, "SELECT rows, cols, data, config" + columns +
+                                  " FROM two_view_geometries WHERE pair_id = ?");
     stmt.BindInt64(1, static_cast<int64_t>(pair.pair_id));
     if (!stmt.Step()) return result;
     TwoViewGeometryRow g;
@@ -802,6 +771,7 @@ bool ColmapDatabase::HasTwoViewGeometry(image_t a, image_t b) const {
 }
 
 void ColmapDatabase::DeleteTwoViewGeometry(image_t a, image_t b) {
+  PrepareForWriting();
   const StoredPair pair = Orient(path_, a, b);
   Guarded(path_, "deleting the two-view geometry of " + PairName(a, b), [&] {
     SqliteStatement stmt(db_, "DELETE FROM two_view_geometries WHERE pair_id = ?");
@@ -830,9 +800,8 @@ std::vector<uint64_t> ColmapDatabase::PairIdsWithTwoViewGeometry() const {
 }
 
 int64_t ColmapDatabase::CountRows(const std::string& table) const {
-  const auto& tables = ExpectedColumns();
-  const bool known = std::any_of(tables.begin(), tables.end(),
-                                 [&](const TableColumns& t) { return table == t.table; });
+  const std::vector<std::string> tables = SchemaTables(schema_.schema);
+  const bool known = std::find(tables.begin(), tables.end(), table) != tables.end();
   if (!known) Fail("CountRows: '" + table + "' is not a COLMAP table");
   return Guarded(path_, "counting rows of " + table, [&] {
     SqliteStatement stmt(db_, "SELECT COUNT(*) FROM " + table);
@@ -842,11 +811,24 @@ int64_t ColmapDatabase::CountRows(const std::string& table) const {
 }
 
 void ColmapDatabase::ClearAllMatches() {
+  PrepareForWriting();
   Guarded(path_, "clearing matches and two-view geometries",
           [&] { SqliteExec(db_, "DELETE FROM matches; DELETE FROM two_view_geometries;"); });
 }
 
+int ColmapDatabase::RepairFrameRigs() {
+  if (!HasRigsAndFrames(schema_.schema)) return 0;
+  PrepareForWriting();
+  return Guarded(path_, "moving frames into their cameras' rigs", [&] {
+    Savepoint savepoint(db_);
+    const int moved = loflat::RepairFrameRigs(db_);
+    savepoint.Release();
+    return moved;
+  });
+}
+
 void ColmapDatabase::Execute(const std::string& sql) {
+  PrepareForWriting();
   Guarded(path_, "executing SQL", [&] { SqliteExec(db_, sql); });
 }
 
@@ -968,9 +950,9 @@ void ColmapDatabase::CheckRows(size_t limit) const {
       }
     }
     {
-      SqliteStatement stmt(db_,
-                           "SELECT pair_id, length(F), length(E), length(H) FROM "
-                           "two_view_geometries");
+      SqliteStatement stmt(db_, "SELECT pair_id, length(" + TwoViewColumn("F") + "), length(" +
+                                    TwoViewColumn("E") + "), length(" + TwoViewColumn("H") +
+                                    ") FROM two_view_geometries");
       while (stmt.Step()) {
         for (int column = 1; column <= 3; ++column) {
           const int64_t bytes = stmt.ColumnInt64(column);
@@ -982,9 +964,22 @@ void ColmapDatabase::CheckRows(size_t limit) const {
         }
       }
     }
+    if (HasRigsAndFrames(schema_.schema)) {
+      for (const FrameOutsideItsRig& entry : FramesOutsideTheirRig(db_)) {
+        const auto image = static_cast<image_t>(entry.image_id);
+        const auto name = names.find(image);
+        faults.Add("table frames, frame " + std::to_string(entry.frame_id) + ": its rig " +
+                   std::to_string(entry.rig_id) + " does not hold camera " +
+                   std::to_string(entry.camera_id) + " of image " + std::to_string(image) +
+                   (name != names.end() ? " '" + name->second + "'" : "") +
+                   " (as COLMAP 3.12-3.13's database_merger leaves the frames of its second "
+                   "database)");
+      }
+    }
     if (!faults.empty()) {
       Fail("damaged rows: " + faults.Describe() +
-           ". Nothing was changed; --overwrite rewrites the keypoints and matches");
+           ". Nothing was changed; --overwrite rewrites the keypoints and matches and puts such "
+           "frames in their cameras' rigs");
     }
   });
 }

@@ -1,8 +1,11 @@
-// A COLMAP 3.8 database (SQLite), read and written with the exact 3.8 schema and blob layouts
-// (../shared/docs/COLMAP_INTEGRATION.md §1): cameras, images, keypoints (float32 N x 2),
-// matches and two-view geometries (uint32 N x 2, column 0 = the smaller image id), F/E/H as
-// 72-byte row-major float64 blobs. Only the SQLite C API is used, so that the database is exactly
-// what `colmap mapper` 3.8 reads. Not thread-safe: use one ColmapDatabase per thread.
+// A COLMAP database (SQLite) of any schema from COLMAP 3.8 to 3.13 (colmap/database_schema.h),
+// read and written with the exact schemas and blob layouts (../shared/docs/COLMAP_INTEGRATION.md
+// §1): cameras, images (and, in 3.12+, the rig and frame rows COLMAP's feature_extractor writes
+// with them), keypoints (float32 N x 2), matches and two-view geometries (uint32 N x 2, column 0 =
+// the smaller image id), F/E/H as 72-byte row-major float64 blobs. Tables it does not write
+// (pose_priors, rig_sensors, those of other programs) are left as they are. Only the SQLite C API
+// is used, so that the database is exactly what that release's `colmap mapper` reads. Not
+// thread-safe: use one ColmapDatabase per thread.
 #pragma once
 
 #include <array>
@@ -13,6 +16,8 @@
 #include <utility>
 #include <vector>
 
+#include "colmap/database_schema.h"
+#include "colmap/database_schema_release.h"
 #include "colmap/keypoint_types.h"
 
 struct sqlite3;
@@ -30,7 +35,7 @@ uint64_t PairId(image_t a, image_t b);
 // The inverse of PairId: (smaller id, larger id).
 std::pair<image_t, image_t> ImagesOfPair(uint64_t pair_id);
 
-// The COLMAP 3.8 schema version that `colmap database_creator` writes as PRAGMA user_version.
+// The PRAGMA user_version that `colmap database_creator` 3.8 writes.
 constexpr int kColmapSchemaVersion = 3800;
 
 // TwoViewGeometry::ConfigurationType (src/estimators/two_view_geometry.h@3.8).
@@ -98,15 +103,17 @@ class ColmapDatabase {
   };
 
   // Opens `path`. A missing file (or a 0-byte file, or an SQLite file without any table) is
-  // created with COLMAP 3.8's schema when `create_if_missing`, and refused otherwise. An existing
-  // file must be an SQLite database with the 3.8 tables and columns; a newer COLMAP schema (rigs,
-  // frames, pose_priors tables; images without prior_qw) or a database that another process is
-  // writing (for longer than `busy_timeout_ms`, which also bounds every later wait for SQLite's
-  // write lock) is refused with a DatabaseError, and a refused file is never modified. Like
-  // COLMAP 3.8, an accepted database is switched to WAL, gets the F/E/H/qvec/tvec columns if it
-  // lacks them (databases of COLMAP < 3.5), and user_version 3800 if lower.
+  // created with the schema and user_version of COLMAP release `create_as` when
+  // `create_if_missing`, and refused otherwise. An existing file must be an SQLite database with
+  // the tables and columns of a release from 3.8 to 3.13 (DetectSchema); any other schema, or a
+  // database that another process is writing (for longer than `busy_timeout_ms`, which also
+  // bounds every later wait for SQLite's write lock), is refused with a DatabaseError naming what
+  // was found. Opening changes nothing in an existing file: like COLMAP, it is switched to WAL,
+  // gets the F/E/H/qvec/tvec columns if it lacks them (databases of COLMAP < 3.5) and its
+  // release's user_version if lower, but only before the first write (PrepareForWriting).
   static ColmapDatabase Open(const std::string& path, bool create_if_missing,
-                             int busy_timeout_ms = kDefaultBusyTimeoutMs);
+                             int busy_timeout_ms = kDefaultBusyTimeoutMs,
+                             const ColmapRelease& create_as = kOldestSupportedRelease);
   static constexpr int kDefaultBusyTimeoutMs = 2000;
 
   ColmapDatabase(ColmapDatabase&& other) noexcept;
@@ -115,19 +122,29 @@ class ColmapDatabase {
   ColmapDatabase& operator=(const ColmapDatabase&) = delete;
   ~ColmapDatabase();
 
-  // Throws DatabaseError if a transaction is already open on this connection, or if another
-  // process holds the write lock for longer than the busy timeout.
+  // The schema found on opening (or created).
+  const DetectedSchema& schema() const { return schema_; }
+
+  // The WAL switch and schema upgrade that Open leaves to the first write; every writing method
+  // calls it. Idempotent.
+  void PrepareForWriting();
+
+  // Prepares for writing, then begins. Throws DatabaseError if a transaction is already open on
+  // this connection, or if another process holds the write lock for longer than the busy timeout.
   Transaction BeginTransaction();
 
-  // Cameras. AddCamera checks the model id, the parameter count against the model, and the size.
+  // Cameras. AddCamera checks the model id, the parameter count against the model, and the size;
+  // in a 3.12+ database it also makes the camera the reference sensor of a rig of its own.
   camera_t AddCamera(const CameraRow& camera);
   std::vector<CameraRow> ReadCameras() const;  // sorted by camera_id
 
-  // Images. AddImage checks that the camera exists and that the name is new.
+  // Images. AddImage checks that the camera exists and that the name is new; in a 3.12+
+  // database it also adds the image's frame (colmap/database_schema_frames.h).
   image_t AddImage(const ImageRow& image);
   std::vector<ImageRow> ReadImages() const;  // sorted by image_id
   bool ExistsImage(image_t image_id) const;
-  // Deletes an image row (its keypoints and descriptors go with it: ON DELETE CASCADE).
+  // Deletes an image row (its keypoints, descriptors and pose prior go with it: ON DELETE
+  // CASCADE), and in a 3.12+ database its frame_data rows and the frames left empty.
   void DeleteImage(image_t image_id);
 
   // Keypoints: written as rows = N, cols = 2, float32 x, y (COLMAP's convention: the upper-left
@@ -163,7 +180,7 @@ class ColmapDatabase {
   std::vector<uint64_t> PairIdsWithMatches() const;
   std::vector<uint64_t> PairIdsWithTwoViewGeometry() const;
 
-  // Row count of one of the six COLMAP tables (any other name is a DatabaseError).
+  // Row count of one of the schema's COLMAP tables (any other name is a DatabaseError).
   int64_t CountRows(const std::string& table) const;
 
   // Deletes every matches and two_view_geometries row (--overwrite).
@@ -172,9 +189,14 @@ class ColmapDatabase {
   // Checks the rows that later work builds on, without changing them: images name an existing
   // camera; keypoints and descriptors belong to an image and their blobs hold rows x cols
   // values; matches and two_view_geometries rows belong to two images, hold rows x 2 uint32 and
-  // index within both images' keypoint counts; F/E/H are 72 bytes or empty. Throws DatabaseError
+  // index within both images' keypoint counts; F/E/H are 72 bytes or empty; in 3.12+, each
+  // image's frame is in a rig that holds its camera. Throws DatabaseError
   // naming the table and the image or pair of the first faults (at most `limit` listed).
   void CheckRows(size_t limit = 5) const;
+
+  // In a 3.12+ database, moves frames whose rig does not hold their cameras into their cameras'
+  // rig (RepairFrameRigs in colmap/database_schema_frames.h); returns how many. 0 otherwise.
+  int RepairFrameRigs();
 
   // Runs SQL on this connection; errors become DatabaseError naming the path.
   void Execute(const std::string& sql);
@@ -189,9 +211,13 @@ class ColmapDatabase {
   [[noreturn]] void Fail(const std::string& what) const;
   void CheckImageExists(image_t image_id, const char* action) const;
   void CheckPairIndices(image_t a, image_t b, const IndexPairs& ab, const char* what) const;
+  // `column` of two_view_geometries, or NULL while an unprepared pre-3.5 database lacks it.
+  std::string TwoViewColumn(const std::string& column) const;
 
   sqlite3* db_ = nullptr;
   std::string path_;
+  DetectedSchema schema_;
+  bool prepared_for_writing_ = false;
 };
 
 }  // namespace loflat

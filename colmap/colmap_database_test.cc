@@ -573,7 +573,7 @@ TEST(ColmapDatabaseTest, RefusesATextFileAndLeavesItAlone) {
 
 TEST(ColmapDatabaseTest, RefusesNewerColmapSchemasAndLeavesThemAlone) {
   TempDir dir;
-  // Ours plus a rigs table, as COLMAP 3.12+ writes.
+  // Ours plus a rigs table that no COLMAP release writes.
   const fs::path rigs = dir / "rigs.db";
   { ColmapDatabase::Open(rigs.string(), true); }
   {
@@ -583,11 +583,11 @@ TEST(ColmapDatabaseTest, RefusesNewerColmapSchemasAndLeavesThemAlone) {
   }
   std::string before = FileBytes(rigs);
   std::string error = OpenError(rigs, true);
-  EXPECT_NE(error.find("'rigs'"), std::string::npos) << error;
+  EXPECT_NE(error.find("table rigs has columns (rig_id)"), std::string::npos) << error;
   EXPECT_NE(error.find("newer COLMAP"), std::string::npos) << error;
   EXPECT_EQ(FileBytes(rigs), before);
 
-  // images without the prior_* columns (the 3.12 images table).
+  // images without the prior_* columns (as 3.10+ write it) but without 3.10's pose_priors.
   const fs::path images = dir / "images.db";
   {
     RawDb raw(images);
@@ -664,24 +664,52 @@ TEST(ColmapDatabaseTest, MissingEmptyAndTablelessFiles) {
   EXPECT_EQ(db.CountRows("keypoints"), 3);
 }
 
-TEST(ColmapDatabaseTest, AddsTwoViewColumnsOfOlderDatabasesLikeColmap) {
+// Like COLMAP, a database gets WAL mode, the two_view_geometries columns of COLMAP 3.5 and its
+// release's user_version, but only at the first write: opening and reading (as a run that is then
+// refused does) leave a file byte for byte as it was.
+TEST(ColmapDatabaseTest, OpeningChangesNothingUntilTheFirstWrite) {
   TempDir dir;
   const fs::path path = dir / "old.db";
-  { ColmapDatabase::Open(path.string(), true); }
+  {
+    ColmapDatabase db = ColmapDatabase::Open(path.string(), true);
+    FillSmall(db);
+  }
   {
     RawDb raw(path);
-    // Rebuild two_view_geometries as COLMAP < 3.5 had it (no F/E/H/qvec/tvec).
+    // Rebuild two_view_geometries as COLMAP < 3.5 had it (no F/E/H/qvec/tvec), out of WAL mode.
     SqliteExec(raw.get(),
                "DROP TABLE two_view_geometries; CREATE TABLE two_view_geometries (pair_id INTEGER "
                "PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data BLOB, "
-               "config INTEGER NOT NULL); PRAGMA user_version = 0");
+               "config INTEGER NOT NULL); PRAGMA user_version = 0; PRAGMA journal_mode = DELETE");
+    SqliteStatement insert(raw.get(), "INSERT INTO two_view_geometries VALUES(?, 1, 2, ?, 2)");
+    const uint32_t inlier[2] = {3, 4};
+    insert.BindInt64(1, static_cast<int64_t>(PairId(1, 2))).BindBlob(2, inlier, sizeof(inlier));
+    insert.Run();
   }
-  ColmapDatabase db = ColmapDatabase::Open(path.string(), false);
+  const std::string before = FileBytes(path);
+  {
+    ColmapDatabase db = ColmapDatabase::Open(path.string(), false);
+    EXPECT_EQ(db.ReadImages().size(), 3u);
+    db.CheckRows();
+    const std::optional<TwoViewGeometryRow> geometry = db.ReadTwoViewGeometry(2, 1);
+    ASSERT_TRUE(geometry);
+    EXPECT_EQ(geometry->inliers, (IndexPairs{{4, 3}}));
+    EXPECT_EQ(geometry->config, kTwoViewCalibrated);
+    EXPECT_EQ(db.schema().missing_two_view_columns.size(), 5u);
+  }
+  EXPECT_EQ(FileBytes(path), before);
+  EXPECT_FALSE(fs::exists(path.string() + "-wal"));
+  {
+    ColmapDatabase db = ColmapDatabase::Open(path.string(), false);
+    db.BeginTransaction().Commit();
+    EXPECT_TRUE(db.ReadTwoViewGeometry(1, 2));
+  }
   RawDb raw(path);
   EXPECT_EQ(raw.Rows("SELECT name FROM pragma_table_info('two_view_geometries')"),
             (std::vector<std::string>{"pair_id", "rows", "cols", "data", "config", "F", "E", "H",
                                       "qvec", "tvec"}));
   EXPECT_EQ(raw.Int("PRAGMA user_version"), 3800);
+  EXPECT_EQ(raw.Text("PRAGMA journal_mode"), "wal");
 }
 
 // A database written by this layer is read by the real COLMAP: matches_importer verifies our

@@ -37,13 +37,13 @@ DatabaseClaim::DatabaseClaim(std::string path, bool wait, int busy_timeout_ms, s
   }
 }
 
-ColmapDatabase& DatabaseClaim::Create() {
+ColmapDatabase& DatabaseClaim::Create(const ColmapRelease& create_as) {
   if (!database_) {
     if (!lock_) {
       CreateEmptyFile(path_);
       Lock();
     }
-    database_.emplace(ColmapDatabase::Open(path_, true, busy_timeout_ms_));
+    database_.emplace(ColmapDatabase::Open(path_, true, busy_timeout_ms_, create_as));
   }
   return *database_;
 }

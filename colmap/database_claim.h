@@ -19,7 +19,8 @@ class DatabaseClaim {
  public:
   // Locks `path` if a file is there, at once or, with `wait`, after the run that holds it (saying
   // so on `log`); throws std::runtime_error naming the database if it is held and not `wait`.
-  // Opens a non-empty file with ColmapDatabase::Open (never creating one).
+  // Opens a non-empty file with ColmapDatabase::Open (never creating one), which changes nothing
+  // in it before the run's first write.
   DatabaseClaim(std::string path, bool wait, int busy_timeout_ms, std::ostream& log);
 
   // Whether a database was opened (by the constructor or Create).
@@ -27,10 +28,11 @@ class DatabaseClaim {
   // The open database; has_database() must hold.
   ColmapDatabase& database() { return *database_; }
 
-  // Opens the database, creating it with COLMAP's schema if needed: a file that did not exist is
-  // created for this run alone (refused, naming it, if another run created it meanwhile) and
-  // locked first. Returns the open database (also if the constructor opened it).
-  ColmapDatabase& Create();
+  // Opens the database, creating it with the schema of COLMAP release `create_as` if needed: a
+  // file that did not exist is created for this run alone (refused, naming it, if another run
+  // created it meanwhile) and locked first. Returns the open database (also if the constructor
+  // opened it, whatever its schema).
+  ColmapDatabase& Create(const ColmapRelease& create_as = kOldestSupportedRelease);
 
  private:
   void Lock();

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 namespace loflat {
@@ -90,6 +91,38 @@ TEST_F(DatabaseClaimTest, CreateRefusesAFileThatAppearedMeanwhile) {
         << e.what();
   }
   EXPECT_FALSE(claim.has_database());
+}
+
+TEST_F(DatabaseClaimTest, CreateUsesTheGivenReleaseAndAnExistingDatabaseKeepsItsOwn) {
+  {
+    DatabaseClaim claim(path_, false, 1000, log_);
+    EXPECT_EQ(claim.Create({3, 12, -1}).schema().schema, DatabaseSchema::kColmap312);
+    EXPECT_EQ(claim.database().CountRows("frames"), 0);
+  }
+  DatabaseClaim claim(path_, false, 1000, log_);
+  ASSERT_TRUE(claim.has_database());
+  EXPECT_EQ(claim.Create({3, 8, -1}).schema().schema, DatabaseSchema::kColmap312);
+}
+
+// A database out of WAL mode that a run opens, reads and then gives up (a later refusal) stays
+// byte for byte as it was: the journal switch waits for the first write.
+TEST_F(DatabaseClaimTest, AClaimThatNeverWritesLeavesTheFileAsItWas) {
+  {
+    ColmapDatabase db = ColmapDatabase::Open(path_, true);
+    db.Execute("PRAGMA journal_mode = DELETE");
+  }
+  std::ifstream in(path_, std::ios::binary);
+  const std::string before((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  {
+    DatabaseClaim claim(path_, false, 1000, log_);
+    claim.database().ReadImages();
+    claim.database().CheckRows();
+  }
+  std::ifstream again(path_, std::ios::binary);
+  const std::string after((std::istreambuf_iterator<char>(again)),
+                          std::istreambuf_iterator<char>());
+  EXPECT_EQ(after, before);
+  EXPECT_FALSE(fs::exists(path_ + "-wal"));
 }
 
 }  // namespace

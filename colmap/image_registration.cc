@@ -309,6 +309,7 @@ RegistrationPlan PlanRegistration(const std::vector<ImageRow>& listed,
   }
   const std::string database = database_path.empty() ? "the database" : Quoted(database_path);
   RegistrationPlan plan;
+  plan.repair_frames = drop_unusable;
   std::vector<std::string> problems;
   const std::set<std::string> listed_names =
       PlanListedImages(listed, camera_ids, image_dir, drop_unusable, database, plan, problems);
@@ -324,8 +325,10 @@ RegistrationPlan PlanRegistration(const std::vector<ImageRow>& listed,
 RegistrationSummary ApplyRegistration(ColmapDatabase& database, const RegistrationPlan& plan) {
   RegistrationSummary summary;
   summary.existing_images = static_cast<int>(plan.kept.size());
-  if (plan.dropped.empty() && plan.added.empty()) return summary;
+  const bool repair = plan.repair_frames && database.schema().schema == DatabaseSchema::kColmap312;
+  if (plan.dropped.empty() && plan.added.empty() && !repair) return summary;
   ColmapDatabase::Transaction transaction = database.BeginTransaction();
+  if (repair) summary.moved_frames = database.RepairFrameRigs();
   for (const ImageRow& image : plan.dropped) {
     database.DeleteKeypoints(image.image_id);
     database.DeleteDescriptors(image.image_id);

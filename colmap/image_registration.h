@@ -59,6 +59,7 @@ struct RegistrationSummary {
   int added_images = 0;
   int added_cameras = 0;
   int dropped_images = 0;  // listed images removed (drop_unusable)
+  int moved_frames = 0;    // 3.12+ frames put into their cameras' rig (repair_frames)
 };
 
 // What registering will do, worked out without writing: every file is checked first.
@@ -75,6 +76,8 @@ struct RegistrationPlan {
   // Every image that will be listed afterwards (kept and added), with its size.
   std::vector<std::pair<std::string, ImageSize>> sizes;
   std::vector<std::string> notes;  // for the log (e.g. an absurd EXIF focal replaced)
+  // Put frames whose rig lacks their camera into their camera's rig (drop_unusable).
+  bool repair_frames = false;
 };
 
 // Plans the registration of `names` (relative to `image_dir`) next to the `listed` images and
@@ -89,7 +92,8 @@ RegistrationPlan PlanRegistration(const std::vector<ImageRow>& listed,
                                   const CameraOptions& options, bool drop_unusable = false,
                                   const std::string& database_path = "");
 
-// Writes a plan in one transaction: dropped images go with their keypoints and descriptors.
+// Writes a plan in one transaction: dropped images go with their keypoints and descriptors, and
+// with repair_frames misplaced frames are moved (ColmapDatabase::RepairFrameRigs).
 RegistrationSummary ApplyRegistration(ColmapDatabase& database, const RegistrationPlan& plan);
 
 // Adds the `names` (relative to `image_dir`) that the database does not list yet, with cameras

@@ -1,5 +1,5 @@
-# colmap/: the COLMAP front end: the 3.8 database, cameras and image registration, pair
-# selection, keypoint merging, geometric verification and loflat_colmap_match.
+# colmap/: the COLMAP front end: the database (the schemas of COLMAP 3.8-3.13), cameras and image
+# registration, pair selection, keypoint merging, geometric verification and loflat_colmap_match.
 find_package(SQLite3 REQUIRED)
 
 # --- database layer (SQLite + OpenCV, no LibTorch) ---
@@ -8,14 +8,18 @@ add_library(loflat_camera_models camera_models.cc)
 target_include_directories(loflat_camera_models PUBLIC ${PROJECT_SOURCE_DIR})
 
 add_library(loflat_colmap_db
-  sqlite_statement.cc sqlite_connection.cc colmap_database.cc exif.cc image_registration.cc)
+  sqlite_statement.cc sqlite_connection.cc database_schema.cc database_schema_frames.cc
+  database_schema_release.cc colmap_database.cc exif.cc image_registration.cc)
 target_include_directories(loflat_colmap_db PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(loflat_colmap_db PUBLIC loflat_camera_models loflat_common SQLite::SQLite3
                       ${OpenCV_LIBS})
 loflat_add_test(loflat_colmap_db_tests
   SOURCES colmap_database_test.cc camera_models_test.cc exif_test.cc image_registration_test.cc
-          sqlite_connection_test.cc
+          sqlite_connection_test.cc database_schema_test.cc
   LIBS loflat_colmap_db)
+# The SQL fixtures of each COLMAP release's schema.
+target_compile_definitions(loflat_colmap_db_tests PRIVATE
+                           LOFLAT_COLMAP_TESTDATA="${CMAKE_CURRENT_SOURCE_DIR}/testdata")
 
 # --- matches to tracks (OpenCV + Eigen, no LibTorch) ---
 add_library(loflat_tracks keypoint_merging.cc pair_selection.cc geometric_verification.cc)
@@ -41,7 +45,17 @@ add_library(loflat_match_source loflat_match_source.cc)
 target_link_libraries(loflat_match_source PUBLIC loflat_inference loflat_tracks)
 target_precompile_headers(loflat_match_source REUSE_FROM loflat_kernels)
 
-loflat_tool(loflat_colmap_match TORCH LIBS loflat_colmap_matching loflat_match_source)
+# Sharded matching: plan, shard results and merge (no LibTorch).
+add_library(loflat_sharded_matching
+  atomic_file.cc content_digest.cc match_plan.cc planned_options.cc shard_merge.cc
+  shard_results.cc sharded_match_run.cc)
+target_link_libraries(loflat_sharded_matching PUBLIC loflat_colmap_matching)
+loflat_add_test(loflat_sharded_matching_tests
+  SOURCES match_plan_test.cc shard_results_test.cc shard_merge_test.cc planned_options_test.cc
+  LIBS loflat_sharded_matching)
+
+loflat_tool(loflat_colmap_match TORCH LIBS loflat_colmap_matching loflat_sharded_matching
+            loflat_match_source)
 
 loflat_add_test(loflat_colmap_matching_tests
   SOURCES

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "colmap/database_claim.h"
+#include "colmap/database_schema_release.h"
 #include "colmap/match_preflight.h"
 #include "colmap/pair_selection.h"
 
@@ -72,6 +73,9 @@ void LogRegistration(const std::string& database_path, const RegistrationSummary
     log << ", " << registered.dropped_images
         << " dropped (missing from the folder or without their camera)";
   }
+  if (registered.moved_frames > 0) {
+    log << ", " << registered.moved_frames << " frame(s) put into their camera's rig";
+  }
   log << "\n";
 }
 
@@ -109,10 +113,16 @@ ColmapMatchSummary RunColmapMatch(const ColmapMatchRequest& request,
                       request.matching.overwrite);
   }
 
-  ColmapDatabase& database = claim.Create();
+  ColmapDatabase& database =
+      claim.has_database()
+          ? claim.database()
+          : claim.Create(ReleaseForNewDatabase(request.colmap_version, "colmap", kPrefix, log));
   LogRegistration(request.database_path, ApplyRegistration(database, plan), log);
   const std::vector<ImageRow> images = database.ReadImages();
   matcher->SetImagePaths(ImagePaths(request.image_path, images));
+  if (request.after_registration) {
+    return request.after_registration(database, images, plan.sizes, *matcher);
+  }
   return MatchIntoDatabase(database, images, matcher->source(), request.matching, log);
 }
 

@@ -12,9 +12,16 @@
 
 #include "colmap/colmap_matching.h"
 #include "colmap/image_registration.h"
+#include "colmap/match_preflight.h"
 #include "colmap/matching_backend.h"
 
 namespace loflat {
+
+// What a run does once the images are registered, instead of matching them (a shard plan): it is
+// given the database, its images (the matcher's indices), their sizes and the matcher, whose
+// image paths are set.
+using AfterRegistration = std::function<ColmapMatchSummary(
+    ColmapDatabase&, const std::vector<ImageRow>&, const NamedImageSizes&, MatchingBackend&)>;
 
 struct ColmapMatchRequest {
   std::string database_path;
@@ -27,6 +34,10 @@ struct ColmapMatchRequest {
   int64_t cache_bytes = 0;       // the feature cache, for the memory check
   int busy_timeout_ms = 60000;
   bool wait = false;  // wait for another run on the database instead of refusing
+  // The COLMAP release whose schema a new database gets ("3.8" ... "3.13"; empty: that of the
+  // installed `colmap`, see ReleaseForNewDatabase). An existing database keeps its own.
+  std::string colmap_version;
+  AfterRegistration after_registration;  // empty: match into the database
 };
 
 // Makes the matcher once the inputs and the database's rows have been checked.

@@ -141,6 +141,13 @@ std::vector<ImagePair> SelectPairs(const std::string& spec_text,
 
 }  // namespace
 
+std::vector<ImagePair> SelectMatchPairs(const std::string& spec_text,
+                                        const std::vector<ImageRow>& images,
+                                        PairMatchSource& source, std::ostream& log) {
+  return OrderPairsForCache(SelectPairs(spec_text, images, source, log),
+                            static_cast<int>(images.size()), source.CacheCapacityImages());
+}
+
 void CheckExistingData(ColmapDatabase& db, const std::vector<ImageRow>& images,
                        const std::string& fingerprint, bool overwrite) {
   if (overwrite) return;  // everything this tool rewrites is cleared first
@@ -188,9 +195,9 @@ class MatchRun {
   std::vector<ImagePair> Plan(ColmapMatchSummary& summary) {
     CheckOrClearExistingData(db_, images_, source_.Fingerprint(), options_.overwrite);
     for (const CameraRow& camera : db_.ReadCameras()) cameras_[camera.camera_id] = camera;
-    const int n = static_cast<int>(images_.size());
-    const std::vector<ImagePair> all_pairs = OrderPairsForCache(
-        SelectPairs(options_.pairs, images_, source_, log_), n, source_.CacheCapacityImages());
+    const std::vector<ImagePair> all_pairs =
+        options_.ordered_pairs ? *options_.ordered_pairs
+                               : SelectMatchPairs(options_.pairs, images_, source_, log_);
     summary.pairs_total = static_cast<int64_t>(all_pairs.size());
     {
       auto transaction = db_.BeginTransaction();
@@ -370,6 +377,15 @@ ColmapMatchSummary MatchIntoDatabase(ColmapDatabase& db, const std::vector<Image
                              " image(s); at least 2 are needed");
   }
   if (options.batch_pairs < 1) throw std::invalid_argument("batch_pairs must be positive");
+  if (options.ordered_pairs) {
+    for (const ImagePair& p : *options.ordered_pairs) {
+      if (p.a >= p.b || p.b >= images.size()) {
+        throw std::invalid_argument("pair (" + std::to_string(p.a) + ", " + std::to_string(p.b) +
+                                    ") is not a pair of the " + std::to_string(images.size()) +
+                                    " images of database '" + db.path() + "'");
+      }
+    }
+  }
   ColmapMatchSummary summary;
   summary.images = static_cast<int>(images.size());
   MatchRun run(db, images, source, options, log);

@@ -1,5 +1,5 @@
 // The database side of loflat_colmap_match: pairs -> matches -> per-image keypoints merged
-// across pairs -> verified two-view geometries, written into a COLMAP 3.8 database in
+// across pairs -> verified two-view geometries, written into a COLMAP database (3.8 to 3.13) in
 // transactions of a few pairs, resumable after an interruption.
 //
 // Side tables (ignored by COLMAP; colmap/match_side_tables.h) make a rerun resume exactly:
@@ -11,6 +11,7 @@
 
 #include <functional>
 #include <iosfwd>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,9 @@ struct ColmapMatchOptions {
   int batch_pairs = 8;            // pairs per transaction
   std::string image_path;         // for the pair list and messages
   std::string colmap = "colmap";  // the colmap binary (--verify colmap)
+  // The pairs to match, in this order, instead of selecting them by `pairs` (a shard merge gives
+  // the plan's pairs, which SelectMatchPairs ordered as an unsharded run orders them).
+  std::optional<std::vector<ImagePair>> ordered_pairs;
   // Called after each committed batch with the number of batches committed in this run; a
   // test throws from it to simulate a kill.
   std::function<void(int64_t)> after_batch;
@@ -51,6 +55,13 @@ struct ColmapMatchSummary {
   double seconds_images = 0, seconds_pairs = 0, seconds_merge_and_write = 0,
          seconds_verification = 0, seconds_total = 0;
 };
+
+// The pairs `spec_text` ("auto" or a ParsePairsSpec spec) selects among `images` (retrieval
+// descriptors from `source`, with a progress line on `log`), in the order MatchIntoDatabase
+// matches them (OrderPairsForCache for the source's feature cache).
+std::vector<ImagePair> SelectMatchPairs(const std::string& spec_text,
+                                        const std::vector<ImageRow>& images,
+                                        PairMatchSource& source, std::ostream& log);
 
 // The checks MatchIntoDatabase makes before writing, for a caller that must refuse before its
 // own writes: without `overwrite`, throws DatabaseError (naming the database, table and rows)

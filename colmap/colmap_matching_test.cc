@@ -277,6 +277,33 @@ TEST_F(ColmapMatchingTest, SequentialAndRetrievalPairs) {
   EXPECT_FALSE(db.HasMatches(images[0].image_id, images[5].image_id));
 }
 
+TEST_F(ColmapMatchingTest, OrderedPairsAreMatchedAsGivenInsteadOfThePairsSpec) {
+  ColmapDatabase selected = NewDatabase("selected.db");
+  PlantedSource source(cameras_);
+  ColmapMatchOptions options = Options();
+  options.pairs = "retrieval:2";
+  const std::vector<ImagePair> pairs =
+      SelectMatchPairs(options.pairs, selected.ReadImages(), source, log_);
+  EXPECT_EQ(pairs.size(), 7u);
+  MatchIntoDatabase(selected, selected.ReadImages(), source, options, log_);
+
+  // The same pairs given explicitly (under a spec that would select others) give the same rows.
+  ColmapDatabase given = NewDatabase("given.db");
+  options.pairs = "exhaustive";
+  options.ordered_pairs = pairs;
+  PlantedSource replay(cameras_);
+  EXPECT_EQ(MatchIntoDatabase(given, given.ReadImages(), replay, options, log_).pairs_total, 7);
+  EXPECT_EQ(replay.calls_, 7);
+  EXPECT_EQ(DumpDatabase(given), DumpDatabase(selected));
+
+  // A pair that is not one of the database's images is refused before anything is written.
+  ColmapDatabase bad = NewDatabase("bad.db");
+  options.ordered_pairs = std::vector<ImagePair>{{0, 1}, {2, kViews}};
+  EXPECT_THROW(MatchIntoDatabase(bad, bad.ReadImages(), replay, options, log_),
+               std::invalid_argument);
+  EXPECT_EQ(bad.CountRows("matches"), 0);
+}
+
 // The planted matches behind RunColmapMatch: model inputs are the images themselves. What the
 // run tells it is recorded in the test's `declared` and `paths` (the run owns the backend).
 class PlantedBackend : public MatchingBackend {

@@ -467,6 +467,7 @@ void CheckInputs(const std::vector<std::array<float, 2>>& points_a,
   }
   if (!(o.max_error_px > 0) || !(o.confidence > 0 && o.confidence < 1) || o.max_iterations < 1 ||
       o.min_num_inliers < 0 || !(o.min_inlier_ratio >= 0 && o.min_inlier_ratio <= 1) ||
+      !(o.min_inlier_share >= 0 && o.min_inlier_share <= 1) ||
       !(o.max_h_inlier_ratio >= 0 && o.max_h_inlier_ratio <= 1) ||
       !(o.min_e_f_inlier_ratio >= 0 && o.min_e_f_inlier_ratio <= 1) ||
       !(o.watermark_min_inlier_ratio >= 0 && o.watermark_min_inlier_ratio <= 1) ||
@@ -645,7 +646,8 @@ VerifiedGeometry VerifyTwoView(const std::vector<std::array<float, 2>>& points_a
   int config = kUndefined;
   const ModelFit* best = calibrated ? ChooseCalibrated(E, F, H, min_inliers, options, &config)
                                     : ChooseUncalibrated(F, H, min_inliers, options, &config);
-  if (best == nullptr) {
+  if (best == nullptr ||
+      static_cast<double>(best->num_inliers) < options.min_inlier_share * static_cast<double>(n)) {
     out.config = kDegenerate;
     return out;
   }

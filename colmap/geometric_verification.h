@@ -30,6 +30,10 @@ struct VerificationOptions {
   // (optim/ransac.h@3.8: ceil(3 log(1 - confidence) / log(1 - ratio^sample_size))); it rejects
   // no pair by itself.
   double min_inlier_ratio = 0.25;
+  // Not COLMAP's (0 keeps its behaviour): a geometry whose inliers are fewer than this share of
+  // the pair's matches is DEGENERATE. A dense matcher gives hundreds of matches on any pair, so
+  // a false pair still reaches min_num_inliers by chance; its share stays low.
+  double min_inlier_share = 0.0;
   double max_h_inlier_ratio = 0.8;
   double min_e_f_inlier_ratio = 0.95;
   bool detect_watermark = true;
@@ -71,6 +75,7 @@ struct VerifiedGeometry {
 // - PLANAR_OR_PANORAMIC is split as COLMAP's relative pose does: PANORAMIC when K_b^-1 H K_a is a
 //   rotation up to scale (|H'^T H' - I|_inf < 1e-3), or (more tolerant of pixel noise) when one
 //   rotation explains more than max_h_inlier_ratio of H's inliers; else PLANAR.
+// - The chosen configuration's inliers below min_inlier_share of the matches -> DEGENERATE.
 // - qvec/tvec: cv::recoverPose on the inliers when CALIBRATED; identity/zero otherwise.
 // Deterministic for given inputs and random_seed. Throws std::invalid_argument on mismatched
 // sizes, non-finite points or invalid options.

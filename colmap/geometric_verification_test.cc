@@ -195,6 +195,26 @@ TEST(VerifyTwoView, TooFewOrRandomMatches) {
   EXPECT_TRUE(VerifyTwoView({}, {}, Camera(true), Camera(true), {}).inlier_indices.empty());
 }
 
+// A geometry that explains less than min_inlier_share of the matches is rejected; COLMAP's
+// default (0) accepts it on its inlier count alone.
+TEST(VerifyTwoView, MinInlierShareRejectsAPairMostOfWhoseMatchesAreWrong) {
+  const Synthetic mostly_wrong = MakePair(Scene::kGeneral, 400, 0.6, 11);
+  VerificationOptions share;
+  share.min_inlier_share = 0.5;
+  EXPECT_EQ(VerifyTwoView(mostly_wrong.a, mostly_wrong.b, Camera(true), Camera(true), {}).config,
+            kCalibrated);
+  const VerifiedGeometry rejected =
+      VerifyTwoView(mostly_wrong.a, mostly_wrong.b, Camera(true), Camera(true), share);
+  EXPECT_EQ(rejected.config, kDegenerate);
+  EXPECT_TRUE(rejected.inlier_indices.empty());
+  const Synthetic mostly_right = MakePair(Scene::kGeneral, 400, 0.3, 12);
+  EXPECT_EQ(VerifyTwoView(mostly_right.a, mostly_right.b, Camera(true), Camera(true), share).config,
+            kCalibrated);
+  share.min_inlier_share = 1.5;
+  EXPECT_THROW(VerifyTwoView(mostly_right.a, mostly_right.b, Camera(true), Camera(true), share),
+               std::invalid_argument);
+}
+
 TEST(VerifyTwoView, Deterministic) {
   const Synthetic s = MakePair(Scene::kGeneral, 300, 0.4, 7);
   const VerifiedGeometry g1 = VerifyTwoView(s.a, s.b, Camera(true), Camera(true), {});

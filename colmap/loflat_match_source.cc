@@ -8,6 +8,7 @@
 #include "common/image_files.h"
 #include "common/stopwatch.h"
 #include "inference/image_preprocess.h"
+#include "inference/turn_search.h"
 #include "model/io/model_loading.h"
 
 namespace loflat {
@@ -57,6 +58,7 @@ LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
   fp << "loflat config=" << preset << " weights=" << weights_description_
      << " resize=" << options_.resize_longer_side << " threshold=" << options_.threshold
      << " bidirectional=" << options_.bidirectional;
+  if (options_.turn_search) fp << " turn_search=1";
   // Unrefined ends were the only kind before the option existed: no suffix keeps their resume.
   if (options_.refine_matches) {
     fp << " refine=" << DescribeMatchRefinementOptions(matcher_options.refinement);
@@ -86,8 +88,10 @@ PairMemoryModel LoflatMatchSource::MemoryModel() const {
   for (const torch::Tensor& p : matcher_->model()->parameters()) {
     weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
   }
-  return MemoryModelOf(matcher_->model()->config(), weight_bytes, matcher_->fast_path() != nullptr,
-                       torch::get_num_threads());
+  PairMemoryModel model = MemoryModelOf(matcher_->model()->config(), weight_bytes,
+                                        matcher_->fast_path() != nullptr, torch::get_num_threads());
+  model.any_quarter_turn = options_.turn_search;
+  return model;
 }
 
 void LoflatMatchSource::DeclareImageSizes(const std::vector<cv::Size>& sizes) {
@@ -115,20 +119,23 @@ PairMatcher& LoflatMatchSource::ExtractorFor(int resize) {
   return *extractor;
 }
 
-const ImageFeatures& LoflatMatchSource::Features(int index, int keep) {
-  if (index < 0 || index >= static_cast<int>(image_paths_.size())) {
+const ImageFeatures& LoflatMatchSource::Features(int index, int keep, int quarter_turns) {
+  const int count = static_cast<int>(image_paths_.size());
+  if (index < 0 || index >= count) {
     throw std::out_of_range("image index " + std::to_string(index) + " out of range");
   }
   // Whatever the budget, the cache keeps the two images of the current pair.
-  return cache_.Get(index, keep);
+  return cache_.Get(index + quarter_turns * count, keep);
 }
 
-ImageFeatures LoflatMatchSource::ExtractImage(int index) {
+ImageFeatures LoflatMatchSource::ExtractImage(int key) {
   const auto start = std::chrono::steady_clock::now();
+  const int count = static_cast<int>(image_paths_.size());
+  const int index = key % count, quarter_turns = key / count;
   CheckImageDataComplete(image_paths_[index]);
   const cv::Mat image = ReadGreyImage(image_paths_[index]);
   ImageFeatures features =
-      ExtractorFor(ResizeFor(image.size())).Extract(image, image_paths_[index]);
+      ExtractorFor(ResizeFor(image.size())).Extract(image, image_paths_[index], quarter_turns);
   image_seconds_ += SecondsSince(start);
   pixel_scale_[index] = std::max(features.transform.scale_x(), features.transform.scale_y());
   return features;
@@ -164,11 +171,20 @@ std::vector<PointMatch> LoflatMatchSource::Match(int a, int b) {
   const ImageFeatures& fa = Features(a, b);
   const auto start = std::chrono::steady_clock::now();
   std::vector<PointMatch> out;
-  for (const PointMatch& m : matcher_->Match(fa, fb)) {
-    out.push_back({m.x0, m.y0, m.x1, m.y1, m.confidence});
+  int turns = 0;
+  if (options_.turn_search) {
+    // b_at(0) is matched and done with before the turned features may evict it.
+    TurnSearchResult search = MatchOverQuarterTurns(
+        *matcher_, fa,
+        [&](int k) -> const ImageFeatures& { return k == 0 ? fb : Features(b, a, k); });
+    out = std::move(search.matches);
+    turns = search.quarter_turns;
+  } else {
+    out = matcher_->Match(fa, fb);
   }
   if (options_.bidirectional) {
-    for (const PointMatch& m : matcher_->Match(fb, fa)) {
+    const ImageFeatures& turned_b = Features(b, a, turns);  // fb may be evicted by now
+    for (const PointMatch& m : matcher_->Match(turned_b, fa)) {
       out.push_back({m.x1, m.y1, m.x0, m.y0, m.confidence});
     }
   }

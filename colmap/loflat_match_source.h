@@ -10,26 +10,13 @@
 #include <unordered_map>
 #include <vector>
 
+#include "colmap/loflat_source_options.h"
 #include "colmap/pair_match_source.h"
 #include "common/memory_budget.h"
 #include "inference/feature_cache.h"
 #include "inference/pair_matcher.h"
 
 namespace loflat {
-
-struct LoflatSourceOptions {
-  std::string weights;                     // empty: the shipped default weights
-  std::string config;                      // empty: the weights' own preset
-  int resize_longer_side = 840;            // matching resolution
-  double threshold = -1.0;                 // coarse threshold; < 0 keeps the model's
-  bool bidirectional = false;              // match (a, b) and (b, a) and take the union
-  bool refine_matches = true;              // photometric sub-pixel refinement (match_refinement.h)
-  int64_t cache_bytes = int64_t{3} << 30;  // backbone features kept in memory
-  // An image is enlarged at most this much: a smaller one is matched at max_upscale x its longer
-  // side instead of resize_longer_side (the features of a 12x upscale are no better, their
-  // memory is 144x).
-  double max_upscale = 2.0;
-};
 
 class LoflatMatchSource : public PairMatchSource {
  public:
@@ -66,10 +53,12 @@ class LoflatMatchSource : public PairMatchSource {
   int64_t cached_bytes() const { return cache_.bytes(); }
 
  private:
-  // The features of `index`, never evicting `keep` (the other image of the pair).
-  const ImageFeatures& Features(int index, int keep = FeatureCache<ImageFeatures>::kKeepNone);
-  // Reads and extracts image `index` (what the cache computes).
-  ImageFeatures ExtractImage(int index);
+  // The features of `index` turned clockwise by `quarter_turns`, never evicting `keep` (the
+  // other image of the pair, unturned). The cache holds each turn under its own key.
+  const ImageFeatures& Features(int index, int keep = FeatureCache<ImageFeatures>::kKeepNone,
+                                int quarter_turns = 0);
+  // Reads and extracts the image and turn of cache key `key` (what the cache computes).
+  ImageFeatures ExtractImage(int key);
 
   std::vector<std::string> image_paths_;
   LoflatSourceOptions options_;

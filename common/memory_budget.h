@@ -20,6 +20,9 @@ struct PairMemoryModel {
   // path holds the similarity, both softmaxes and their product, L x S float32 each.
   bool streamed_matching = true;
   int threads = 1;
+  // Images may be matched turned by 90 degrees (a turn search), so a pair's common grid spans
+  // both orientations of each.
+  bool any_quarter_turn = false;
 };
 
 // The widths of a model config (model/model_config.h's ModelConfig; a template so that common/

@@ -16,6 +16,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev
   libopenblas0-pthread libopenblas-pthread-dev
   python3 python3-torch python3-numpy
+  slurm-wlm slurm-client munge
 )
 
 export DEBIAN_FRONTEND=noninteractive

@@ -21,6 +21,23 @@ bool StartsWith(const std::string& text, const std::string& prefix) {
 
 }  // namespace
 
+ColmapOptionNames OptionNamesFor(const std::optional<ColmapRelease>& release) {
+  const int key = release ? release->MinorKey() : kOldestSupportedRelease.MinorKey();
+  const bool feature_names = key >= ColmapRelease{3, 13, -1}.MinorKey();
+  const bool rig_poses = key >= ColmapRelease{3, 12, -1}.MinorKey();
+  ColmapOptionNames names;
+  names.extraction_use_gpu =
+      feature_names ? "--FeatureExtraction.use_gpu" : "--SiftExtraction.use_gpu";
+  names.extraction_num_threads =
+      feature_names ? "--FeatureExtraction.num_threads" : "--SiftExtraction.num_threads";
+  names.matching_use_gpu = feature_names ? "--FeatureMatching.use_gpu" : "--SiftMatching.use_gpu";
+  names.matching_num_threads =
+      feature_names ? "--FeatureMatching.num_threads" : "--SiftMatching.num_threads";
+  names.refine_poses = rig_poses ? "--BundleAdjustment.refine_rig_from_world"
+                                 : "--BundleAdjustment.refine_extrinsics";
+  return names;
+}
+
 std::vector<std::string> FeatureExtractorCommand(const ColmapSettings& settings,
                                                  const std::string& database_path,
                                                  const std::string& image_path) {
@@ -34,9 +51,9 @@ std::vector<std::string> FeatureExtractorCommand(const ColmapSettings& settings,
                                    settings.camera_model,
                                    "--ImageReader.single_camera",
                                    Bool(settings.single_camera),
-                                   "--SiftExtraction.use_gpu",
+                                   OptionNamesFor(settings.release).extraction_use_gpu,
                                    "0"};
-  AddThreads(argv, "--SiftExtraction.num_threads", settings.threads);
+  AddThreads(argv, OptionNamesFor(settings.release).extraction_num_threads, settings.threads);
   return argv;
 }
 
@@ -71,8 +88,9 @@ std::vector<std::string> SiftMatcherCommand(const ColmapSettings& settings,
                                 "' has no SIFT equivalent (use auto, exhaustive, sequential[:K] "
                                 "or file:PATH)");
   }
-  argv.insert(argv.end(), {"--database_path", database_path, "--SiftMatching.use_gpu", "0"});
-  AddThreads(argv, "--SiftMatching.num_threads", settings.threads);
+  const ColmapOptionNames names = OptionNamesFor(settings.release);
+  argv.insert(argv.end(), {"--database_path", database_path, names.matching_use_gpu, "0"});
+  AddThreads(argv, names.matching_num_threads, settings.threads);
   return argv;
 }
 
@@ -133,7 +151,7 @@ std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
           "0",
           "--BundleAdjustment.refine_extra_params",
           "1",
-          "--BundleAdjustment.refine_extrinsics",
+          OptionNamesFor(settings.release).refine_poses,
           "1"};
 }
 
@@ -149,8 +167,14 @@ std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
   if (!matcher.config.empty()) argv.insert(argv.end(), {"--config", matcher.config});
   if (matcher.resize > 0) argv.insert(argv.end(), {"--resize", std::to_string(matcher.resize)});
   if (!matcher.refine_matches) argv.push_back("--no_refine");
+  if (!matcher.turn_search) argv.push_back("--no_turn_search");
   // The matcher's own default (0) is all cores, COLMAP's is -1.
   if (settings.threads > 0) AddThreads(argv, "--threads", settings.threads);
+  if (settings.release && settings.release->MinorKey() >= kOldestSupportedRelease.MinorKey()) {
+    const bool newer = settings.release->MinorKey() > kNewestSupportedRelease.MinorKey();
+    argv.insert(argv.end(), {"--colmap_version",
+                             (newer ? kNewestSupportedRelease : *settings.release).ToString()});
+  }
   return argv;
 }
 

@@ -1,10 +1,14 @@
-// The command lines of the COLMAP 3.8 steps of loflat_reconstruct: the SIFT pipeline, the mapper
+// The command lines of the COLMAP steps of loflat_reconstruct: the SIFT pipeline, the mapper
 // on dense (LoFLAT) matches, point_triangulator and bundle_adjuster for --refine, and the matcher
-// tool's own command line (COLMAP_INTEGRATION.md 3.1-3.3).
+// tool's own command line (COLMAP_INTEGRATION.md 3.1-3.3), with the option names of the COLMAP
+// release that runs them (3.8 to 3.13).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "colmap/database_schema_release.h"
 
 namespace loflat {
 
@@ -14,7 +18,25 @@ struct ColmapSettings {
   int threads = -1;                            // -1: all cores, as COLMAP's default
   std::string camera_model = "SIMPLE_RADIAL";  // ImageReader.camera_model of new images
   bool single_camera = false;                  // ImageReader.single_camera
+  // The release of `colmap` (DetectColmapRelease), which picks the option names; nullopt: not
+  // known, 3.8's names.
+  std::optional<ColmapRelease> release;
 };
+
+// The options whose names changed between the releases 3.8 and 3.13 (each release's
+// controllers/option_manager.cc): 3.13 renamed SiftExtraction/SiftMatching.{use_gpu,
+// num_threads} to FeatureExtraction/FeatureMatching.*, and 3.12 replaced
+// BundleAdjustment.refine_extrinsics by refine_rig_from_world (poses of frames; a trivial rig's
+// sensor_from_rig is the identity and stays fixed).
+struct ColmapOptionNames {
+  std::string extraction_use_gpu;
+  std::string extraction_num_threads;
+  std::string matching_use_gpu;
+  std::string matching_num_threads;
+  std::string refine_poses;
+};
+// The names for `release` (nullopt: 3.8's). Releases after 3.13 get 3.13's.
+ColmapOptionNames OptionNamesFor(const std::optional<ColmapRelease>& release);
 
 // Which matches the mapper reconstructs from: SIFT (COLMAP's defaults, as a user runs it) or
 // dense detector-free matches, whose tracks are short and fragmented.
@@ -72,8 +94,11 @@ struct LoflatMatchSettings {
   std::string config;
   int resize = 0;              // 0: the tool's default
   bool refine_matches = true;  // false: --no_refine (the fine stage's positions)
+  bool turn_search = true;     // false: --no_turn_search (inference/turn_search.h)
 };
 
+// loflat_colmap_match on the database; with a known COLMAP release, a new database gets its schema
+// (--colmap_version; the newest supported for a newer release).
 std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
                                             const ColmapSettings& settings,
                                             const std::string& database_path,

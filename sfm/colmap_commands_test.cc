@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -166,9 +167,125 @@ TEST(ColmapCommands, LoflatMatcherGetsOnlyTheGivenOptions) {
   EXPECT_TRUE(Contains(argv, "--threads", "2"));
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--single_camera"), 1);
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_refine"), 0);
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_turn_search"), 0);
   matcher.refine_matches = false;
+  matcher.turn_search = false;
   argv = LoflatMatchCommand(matcher, settings, "db", "img");
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_refine"), 1);
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_turn_search"), 1);
+}
+
+TEST(ColmapCommands, OptionNamesFollowTheRelease) {
+  struct Case {
+    std::optional<ColmapRelease> release;
+    const char* extraction_gpu;
+    const char* matching_threads;
+    const char* refine_poses;
+  };
+  const Case cases[] = {
+      {std::nullopt, "--SiftExtraction.use_gpu", "--SiftMatching.num_threads",
+       "--BundleAdjustment.refine_extrinsics"},
+      {ColmapRelease{3, 8, -1}, "--SiftExtraction.use_gpu", "--SiftMatching.num_threads",
+       "--BundleAdjustment.refine_extrinsics"},
+      {ColmapRelease{3, 11, 1}, "--SiftExtraction.use_gpu", "--SiftMatching.num_threads",
+       "--BundleAdjustment.refine_extrinsics"},
+      {ColmapRelease{3, 12, 6}, "--SiftExtraction.use_gpu", "--SiftMatching.num_threads",
+       "--BundleAdjustment.refine_rig_from_world"},
+      {ColmapRelease{3, 13, 0}, "--FeatureExtraction.use_gpu", "--FeatureMatching.num_threads",
+       "--BundleAdjustment.refine_rig_from_world"},
+      {ColmapRelease{4, 1, 1}, "--FeatureExtraction.use_gpu", "--FeatureMatching.num_threads",
+       "--BundleAdjustment.refine_rig_from_world"},
+  };
+  for (const Case& c : cases) {
+    const std::string which = c.release ? c.release->ToString() : "unknown";
+    ColmapSettings settings;
+    settings.release = c.release;
+    settings.threads = 2;
+    const ColmapOptionNames names = OptionNamesFor(c.release);
+    EXPECT_EQ(names.extraction_use_gpu, c.extraction_gpu) << which;
+    EXPECT_EQ(names.matching_num_threads, c.matching_threads) << which;
+    EXPECT_EQ(names.refine_poses, c.refine_poses) << which;
+    const bool renamed = std::string(c.extraction_gpu) == "--FeatureExtraction.use_gpu";
+    const auto extract = FeatureExtractorCommand(settings, "db", "img");
+    EXPECT_TRUE(Contains(extract, c.extraction_gpu, "0")) << which;
+    EXPECT_TRUE(Contains(
+        extract, renamed ? "--FeatureExtraction.num_threads" : "--SiftExtraction.num_threads", "2"))
+        << which;
+    for (const char* spec : {"exhaustive", "sequential:3", "file:p.txt"}) {
+      const auto match = SiftMatcherCommand(settings, "db", spec);
+      EXPECT_TRUE(
+          Contains(match, renamed ? "--FeatureMatching.use_gpu" : "--SiftMatching.use_gpu", "0"))
+          << which << " " << spec;
+      EXPECT_TRUE(Contains(match, c.matching_threads, "2")) << which << " " << spec;
+      EXPECT_EQ(std::count(match.begin(), match.end(),
+                           renamed ? "--SiftMatching.use_gpu" : "--FeatureMatching.use_gpu"),
+                0)
+          << which;
+    }
+    EXPECT_TRUE(Contains(BundleAdjusterCommand(settings, "in", "out"), c.refine_poses, "1"))
+        << which;
+  }
+}
+
+TEST(ColmapCommands, LoflatMatcherCreatesTheDatabaseOfTheDriversColmap) {
+  const LoflatMatchSettings matcher;
+  ColmapSettings settings;
+  const auto version = [&](std::optional<ColmapRelease> release) {
+    settings.release = release;
+    const auto argv = LoflatMatchCommand(matcher, settings, "db", "img");
+    const auto it = std::find(argv.begin(), argv.end(), "--colmap_version");
+    return it == argv.end() || it + 1 == argv.end() ? std::string("none") : *(it + 1);
+  };
+  EXPECT_EQ(version(std::nullopt), "none");
+  EXPECT_EQ(version(ColmapRelease{3, 8, -1}), "3.8");
+  EXPECT_EQ(version(ColmapRelease{3, 12, 6}), "3.12.6");
+  EXPECT_EQ(version(ColmapRelease{4, 1, 1}), "3.13");  // newest supported schema
+  EXPECT_EQ(version(ColmapRelease{3, 7, -1}), "none");
+}
+
+// Every option the builders pass is one that the COLMAP binary they are for knows: the installed
+// colmap, and the newer one that LOFLAT_COLMAP_NEW names (scripts/build_colmap.sh).
+TEST(ColmapCommands, EveryOptionIsKnownToTheColmapItIsFor) {
+  std::vector<std::string> binaries;
+  if (ProgramExists("colmap")) binaries.push_back("colmap");
+  const char* newer = std::getenv("LOFLAT_COLMAP_NEW");
+  if (newer != nullptr && *newer != 0) binaries.push_back(newer);
+  if (binaries.empty()) GTEST_SKIP() << "no colmap on PATH and LOFLAT_COLMAP_NEW is not set";
+  const fs::path dir =
+      fs::temp_directory_path() / ("loflat_all_cmds_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  for (const std::string& binary : binaries) {
+    ColmapSettings settings;
+    settings.colmap = binary;
+    std::string why;
+    settings.release = QueryColmapRelease(binary, &why);
+    ASSERT_TRUE(settings.release) << binary << ": " << why;
+    settings.threads = 2;
+    const std::vector<std::vector<std::string>> commands = {
+        FeatureExtractorCommand(settings, "db", "img"),
+        SiftMatcherCommand(settings, "db", "exhaustive"),
+        SiftMatcherCommand(settings, "db", "sequential:3"),
+        SiftMatcherCommand(settings, "db", "file:p.txt"),
+        MapperCommand(settings, MatchKind::kDense, "db", "img", "out"),
+        PointTriangulatorCommand(settings, MatchKind::kDense, "db", "img", "in", "out", true),
+        BundleAdjusterCommand(settings, "in", "out")};
+    for (std::vector<std::string> argv : commands) {
+      argv.push_back("-h");
+      const std::string log = (dir / "help.log").string();
+      fs::remove(log);
+      const ProcessResult result = RunProcess(argv, log);
+      std::ifstream in(log);
+      const std::string text((std::istreambuf_iterator<char>(in)),
+                             std::istreambuf_iterator<char>());
+      const std::string which = binary + " " + settings.release->ToString() + " " + argv[1];
+      EXPECT_EQ(result.exit_code, 0) << which << ": " << text;
+      for (const std::string& arg : argv) {
+        if (arg.rfind("--", 0) == 0)
+          EXPECT_NE(text.find(arg + " "), std::string::npos) << which << arg;
+      }
+    }
+  }
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -5,10 +5,12 @@
 #include <cstdio>
 #include <filesystem>
 #include <ostream>
+#include <sstream>
 #include <stdexcept>
 
 #include "common/progress.h"
 #include "common/subprocess.h"
+#include "sfm/colmap_commands.h"
 #include "sfm/ground_truth_spec.h"
 #include "sfm/report_plots.h"
 #include "sfm/tool_discovery.h"
@@ -170,6 +172,14 @@ void PrepareReconstruction(ReconstructionRequest& request, const GivenTools& too
       throw std::runtime_error("weights file '" + loflat.weights + "' does not exist");
     }
   }
+  if (request.slurm.shards > 0) {
+    request.slurm.submit_script = FindSlurmSubmitScript(tools.self_exe);
+    if (request.slurm.submit_script.empty()) {
+      throw std::runtime_error(
+          "--slurm: scripts/slurm/submit_matching.sh not found beside this tool's build (nor "
+          "loflat_slurm_submit on PATH)");
+    }
+  }
   if (request.demo) {
     request.render_tool =
         ResolveTool(tools.render_tool, "render_tool", "loflat_render_scene", tools.self_exe);
@@ -178,6 +188,85 @@ void PrepareReconstruction(ReconstructionRequest& request, const GivenTools& too
     throw std::runtime_error("colmap not found ('" + request.pipeline.colmap.colmap +
                              "'): install COLMAP 3.8 or pass --colmap PATH");
   }
+}
+
+std::string FindSlurmSubmitScript(const std::string& self_exe) {
+  const fs::path relative = fs::path("scripts") / "slurm" / "submit_matching.sh";
+  if (!self_exe.empty()) {
+    fs::path dir = fs::path(self_exe).parent_path();
+    for (int up = 0; up < 4 && !dir.empty(); ++up, dir = dir.parent_path()) {
+      if (fs::is_regular_file(dir / relative)) return (dir / relative).string();
+      if (dir == dir.parent_path()) break;
+    }
+  }
+  return ProgramExists("loflat_slurm_submit") ? "loflat_slurm_submit" : "";
+}
+
+std::vector<std::string> SlurmSubmitCommand(const ReconstructionRequest& request) {
+  const SlurmSettings& slurm = request.slurm;
+  const fs::path workspace = fs::path(request.workspace) / "loflat";
+  const std::string database = (workspace / "database.db").string();
+  std::vector<std::string> argv = {slurm.submit_script,
+                                   "--database",
+                                   database,
+                                   "--image_path",
+                                   request.image_path,
+                                   "--shard_dir",
+                                   (workspace / "shards").string(),
+                                   "--shards",
+                                   std::to_string(slurm.shards),
+                                   "--cpus",
+                                   std::to_string(slurm.cpus),
+                                   "--merge_mem_mb",
+                                   std::to_string(slurm.merge_mem_mb),
+                                   "--mapper",
+                                   slurm.mapper,
+                                   "--sparse_dir",
+                                   (workspace / "sparse").string(),
+                                   "--tool",
+                                   request.pipeline.loflat.tool,
+                                   "--colmap",
+                                   request.pipeline.colmap.colmap};
+  for (const std::string& option : slurm.sbatch_options) {
+    argv.insert(argv.end(), {"--sbatch_option", option});
+  }
+  argv.push_back("--");
+  // A local run's options, after its "TOOL DATABASE --image_path DIR" and without --threads.
+  const std::vector<std::string> local = LoflatMatchCommand(
+      request.pipeline.loflat, request.pipeline.colmap, database, request.image_path);
+  for (size_t i = 4; i < local.size(); ++i) {
+    if (local[i] == "--threads" && i + 1 < local.size()) {
+      ++i;
+      continue;
+    }
+    argv.push_back(local[i]);
+  }
+  return argv;
+}
+
+int SubmitToSlurm(const ReconstructionRequest& request, std::ostream& progress, std::ostream& out) {
+  const fs::path workspace = fs::path(request.workspace) / "loflat";
+  std::error_code error;
+  fs::create_directories(workspace, error);
+  if (!fs::is_directory(workspace)) {
+    throw std::runtime_error("cannot create workspace '" + workspace.string() + "'");
+  }
+  const std::string log = (workspace / "slurm_submit.log").string();
+  progress << "[" << kProgram << "] submitting " << request.slurm.shards
+           << " shard(s) to Slurm: " << CommandString(SlurmSubmitCommand(request)) << "\n";
+  const ProcessResult result = RunProcess(SlurmSubmitCommand(request), log);
+  std::istringstream lines(result.output);
+  std::string line;
+  while (std::getline(lines, line)) {
+    const bool job_line = line.rfind("shards ", 0) == 0 || line.rfind("merge ", 0) == 0 ||
+                          line.rfind("mapper ", 0) == 0;
+    (job_line ? out : progress) << line << "\n";
+  }
+  if (result.exit_code != 0) {
+    progress << kProgram << ": error: the Slurm submission failed (exit " << result.exit_code
+             << "); see " << log << "\n";
+  }
+  return result.exit_code;
 }
 
 std::string MatcherSummary(const MatcherReport& m) {

@@ -14,6 +14,17 @@
 
 namespace loflat {
 
+// --slurm N: the loflat matching and mapper of a large collection submitted to Slurm as a chain
+// of jobs (scripts/slurm/submit_matching.sh) instead of run here.
+struct SlurmSettings {
+  int shards = 0;               // 0: no Slurm, everything runs here
+  int cpus = 4;                 // per job (--threads, when given, sets it)
+  int merge_mem_mb = 4096;      // the merge's and the mapper's --mem
+  std::string mapper = "auto";  // mapper, hierarchical_mapper, auto (by image count) or none
+  std::string submit_script;    // found by PrepareReconstruction (FindSlurmSubmitScript)
+  std::vector<std::string> sbatch_options;  // given to every sbatch (--partition=..., --time=...)
+};
+
 struct ReconstructionRequest {
   std::string image_path;  // empty with `demo`
   std::string workspace;
@@ -24,6 +35,7 @@ struct ReconstructionRequest {
   RefineSettings refine_settings;
   PipelineSettings pipeline;
   std::string render_tool;  // loflat_render_scene for `demo` (set by PrepareReconstruction)
+  SlurmSettings slurm;
 };
 
 // Programs given on the command line; unset ones are looked for beside `self_exe`, then on PATH.
@@ -42,6 +54,20 @@ std::string ResolveTool(const std::optional<std::string>& given, const std::stri
 // colmap) and resolves the tools the request needs (pipeline.loflat.tool, render_tool). Throws
 // std::runtime_error naming the missing folder, file or program.
 void PrepareReconstruction(ReconstructionRequest& request, const GivenTools& tools);
+
+// scripts/slurm/submit_matching.sh of the source tree a build's `self_exe` (build/bin/NAME) came
+// from, or `loflat_slurm_submit` on PATH; empty if neither is there.
+std::string FindSlurmSubmitScript(const std::string& self_exe);
+
+// The command that submits the request's loflat matching (workspace W/loflat: database.db,
+// shards/, sparse/) with `slurm`: the submission script's options, then after "--" the
+// loflat_colmap_match options of a local run (pairs, weights, preset, resize, cameras) without its
+// --threads (the script sets --threads to the jobs' CPUs).
+std::vector<std::string> SlurmSubmitCommand(const ReconstructionRequest& request);
+
+// Runs SlurmSubmitCommand (its log in W/loflat/slurm_submit.log), writes the job ids it prints to
+// `out` and returns its exit code. Throws std::runtime_error if it cannot be started.
+int SubmitToSlurm(const ReconstructionRequest& request, std::ostream& progress, std::ostream& out);
 
 // "loflat: 7/8 images registered, 1234 points, AUC@1 12.3 AUC@2 ..." (AUCs with ground truth).
 std::string MatcherSummary(const MatcherReport& m);

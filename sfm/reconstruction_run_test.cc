@@ -8,6 +8,7 @@
 #include <iterator>
 #include <sstream>
 
+#include "common/subprocess.h"
 #include "sfm/pipeline_test_fixture.h"
 
 namespace loflat {
@@ -128,6 +129,97 @@ TEST_F(ReconstructionRunTest, FailedStepIsReportedWithExitCodeOne) {
             std::string::npos)
       << progress.str();
   EXPECT_TRUE(fs::is_regular_file(dir_ / "w" / "report.md"));
+}
+
+// --slurm: the request as loflat_reconstruct --slurm 3 --threads 2 --pairs retrieval:5 --resize
+// 640 --no_match_refinement --single_camera --sbatch_options '--partition=cpu --time=1:00:00'
+// makes it.
+ReconstructionRequest SlurmRequest(const fs::path& dir, const std::string& script) {
+  ReconstructionRequest request;
+  request.image_path = (dir / "photos").string();
+  request.workspace = (dir / "w").string();
+  request.matchers = {"loflat"};
+  request.pipeline.colmap.colmap = "/opt/colmap/bin/colmap";
+  request.pipeline.colmap.threads = 2;
+  request.pipeline.colmap.single_camera = true;
+  request.pipeline.loflat.tool = "/build/bin/loflat_colmap_match";
+  request.pipeline.loflat.pairs = "retrieval:5";
+  request.pipeline.loflat.resize = 640;
+  request.pipeline.loflat.refine_matches = false;
+  request.slurm.shards = 3;
+  request.slurm.cpus = 2;
+  request.slurm.sbatch_options = {"--partition=cpu", "--time=1:00:00"};
+  request.slurm.submit_script = script;
+  return request;
+}
+
+TEST_F(ReconstructionRunTest, SlurmCommandNamesTheWorkspaceAndTheLocalMatchOptions) {
+  const std::vector<std::string> argv =
+      SlurmSubmitCommand(SlurmRequest(dir_, "/src/scripts/slurm/submit_matching.sh"));
+  const std::string w = (dir_ / "w" / "loflat").string();
+  const std::vector<std::string> expected = {"/src/scripts/slurm/submit_matching.sh",
+                                             "--database",
+                                             w + "/database.db",
+                                             "--image_path",
+                                             (dir_ / "photos").string(),
+                                             "--shard_dir",
+                                             w + "/shards",
+                                             "--shards",
+                                             "3",
+                                             "--cpus",
+                                             "2",
+                                             "--merge_mem_mb",
+                                             "4096",
+                                             "--mapper",
+                                             "auto",
+                                             "--sparse_dir",
+                                             w + "/sparse",
+                                             "--tool",
+                                             "/build/bin/loflat_colmap_match",
+                                             "--colmap",
+                                             "/opt/colmap/bin/colmap",
+                                             "--sbatch_option",
+                                             "--partition=cpu",
+                                             "--sbatch_option",
+                                             "--time=1:00:00",
+                                             "--"};
+  ASSERT_GT(argv.size(), expected.size());
+  EXPECT_EQ(std::vector<std::string>(argv.begin(), argv.begin() + expected.size()), expected);
+  // After "--": what a local run passes to loflat_colmap_match, less its database, images and
+  // threads (the jobs' --cpus set those).
+  const std::vector<std::string> match(argv.begin() + expected.size(), argv.end());
+  const std::vector<std::string> local_options = {
+      "--camera_model", "SIMPLE_RADIAL", "--single_camera", "--pairs", "retrieval:5",
+      "--resize",       "640",           "--no_refine"};
+  EXPECT_EQ(match, local_options);
+}
+
+TEST_F(ReconstructionRunTest, SlurmSubmissionPrintsTheJobIdsAndItsExitCode) {
+  // A stand-in for submit_matching.sh: records its arguments, prints the job lines.
+  const std::string script =
+      Write("bin/submit.sh",
+            "#!/bin/sh\nprintf '%s\\n' \"$@\" > " + (dir_ / "args.txt").string() +
+                "\necho 'planning 3 shard(s)' >&2\necho 'shards 41'\necho 'merge 42'\n"
+                "echo 'mapper 43'\nexit ${FAKE_EXIT:-0}\n",
+            true);
+  std::ostringstream progress, out;
+  const ReconstructionRequest request = SlurmRequest(dir_, script);
+  EXPECT_EQ(SubmitToSlurm(request, progress, out), 0) << progress.str();
+  EXPECT_EQ(out.str(), "shards 41\nmerge 42\nmapper 43\n");
+  EXPECT_NE(progress.str().find("planning 3 shard(s)"), std::string::npos) << progress.str();
+  const std::vector<std::string> argv = SlurmSubmitCommand(request);
+  std::string expected_args;
+  for (size_t i = 1; i < argv.size(); ++i) expected_args += argv[i] + "\n";
+  EXPECT_EQ(ReadText(dir_ / "args.txt"), expected_args);
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "w" / "loflat" / "slurm_submit.log"));
+}
+
+TEST_F(ReconstructionRunTest, SlurmSubmitScriptIsFoundFromABuildFolder) {
+  const std::string script = Write("src/scripts/slurm/submit_matching.sh", "#!/bin/sh\n", true);
+  EXPECT_EQ(FindSlurmSubmitScript((dir_ / "src" / "build" / "bin" / "loflat_reconstruct").string()),
+            script);
+  EXPECT_EQ(FindSlurmSubmitScript((dir_ / "elsewhere" / "bin" / "x").string()),
+            ProgramExists("loflat_slurm_submit") ? "loflat_slurm_submit" : "");
 }
 
 }  // namespace

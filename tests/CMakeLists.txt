@@ -44,3 +44,29 @@ add_test(NAME cli.colmap_match_robustness
                  $<TARGET_FILE:loflat_colmap_match> ${MATCH} $<TARGET_FILE:loflat_eval_pairs>
                  ${CMAKE_CURRENT_BINARY_DIR}/robustness ${LOFLAT_SHARED_DIR})
 set_tests_properties(cli.colmap_match_robustness PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# loflat_colmap_match with a COLMAP newer than Debian's (LOFLAT_COLMAP_NEW=PREFIX/bin/colmap, built
+# by scripts/build_colmap.sh; skipped without it): its feature_extractor's database matched with
+# --overwrite, a database created at its version, and database_merger, each mapped by its mapper.
+add_test(NAME cli.colmap_match_newer_colmap
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/newer_colmap_e2e.sh ${PROJECT_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/newer_colmap ${LOFLAT_SHARED_DIR})
+set_tests_properties(cli.colmap_match_newer_colmap PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+
+# Sharded matching (plan, shards in any order, merge) gives the unsharded run's database, table
+# for table, also after a shard or the merge is killed mid-run (skipped without ../shared/data).
+add_test(NAME colmap_match.sharded_equals_unsharded
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sharded_match_equality.sh
+                 $<TARGET_FILE:loflat_colmap_match> ${CMAKE_CURRENT_BINARY_DIR}/sharded
+                 ${LOFLAT_SHARED_DIR})
+set_tests_properties(colmap_match.sharded_equals_unsharded PROPERTIES SKIP_RETURN_CODE 77
+                     TIMEOUT 300)
+
+# Sharded matching through a real single-node Slurm started by the test (munged, slurmctld,
+# slurmd in a temporary folder): 3 shards, a shard requeued mid-run, a shard cancelled and
+# resubmitted; the merged databases equal the unsharded one (skipped where Slurm cannot start).
+add_test(NAME colmap_match.slurm_sharded_equals_unsharded
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_sharded_match.sh ${PROJECT_BINARY_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/slurm ${LOFLAT_SHARED_DIR})
+set_tests_properties(colmap_match.slurm_sharded_equals_unsharded PROPERTIES SKIP_RETURN_CODE 77
+                     TIMEOUT 300 RUN_SERIAL TRUE)

@@ -90,8 +90,12 @@ fi
 absent absurd_resize "$work/big.db"
 fits=$(grep -o -- '--resize [0-9]* would fit' <<<"$output" | grep -o '[0-9]*')
 if [ -n "$fits" ]; then
+  # The suggested --resize itself, not the fast default run() appends.
+  saved_fast=("${fast[@]}")
+  fast=(--threads 2)
   run resize_that_fits_is_accepted 0 "pairs 3 " "$work/fits.db" --image_path "$work/imgs" \
-      --max_memory_mb 400 --resize "$fits" --threads 2
+      --max_memory_mb 400 --resize "$fits"
+  fast=("${saved_fast[@]}")
 fi
 output=$(nice -n 5 "$match" "$work/imgs/a.jpg" "$work/imgs/b.jpg" --resize 1600 --max_memory_mb 500 2>&1)
 status=$?
@@ -141,6 +145,27 @@ for db in new existing; do
   run "image_path_is_a_file_$db" 1 "a.jpg' is not a directory" "$target" \
       --image_path "$work/imgs/a.jpg"
   check "image_path_is_a_file_$db"
+done
+
+# A refused run changes nothing in a database out of WAL mode, of COLMAP < 3.5 (two_view_geometries
+# without F/E/H/qvec/tvec) and with a lower user_version: switches and upgrades wait for the first
+# write, which a refused run never reaches.
+for old in rollback_journal pre_3_5; do
+  target=$work/refused_$old.db
+  cp "$work/good.db" "$target"
+  sqlite3 "$target" "PRAGMA journal_mode = DELETE;" > /dev/null
+  if [ "$old" = pre_3_5 ]; then
+    sqlite3 "$target" "CREATE TABLE tvg_old AS SELECT pair_id, rows, cols, data, config FROM
+      two_view_geometries; DROP TABLE two_view_geometries; CREATE TABLE two_view_geometries
+      (pair_id INTEGER PRIMARY KEY NOT NULL, rows INTEGER NOT NULL, cols INTEGER NOT NULL, data
+      BLOB, config INTEGER NOT NULL); INSERT INTO two_view_geometries SELECT * FROM tvg_old;
+      DROP TABLE tvg_old; PRAGMA user_version = 0; VACUUM;"
+  fi
+  cp "$target" "$target.orig"
+  run "refused_$old" 1 "unknown.txt:1: unknown image 'nosuch.jpg'" "$target" \
+      --image_path "$work/imgs" --pairs "file:$work/unknown.txt"
+  unchanged "refused_$old" "$target"
+  [ ! -e "$target-wal" ] || fail "refused_$old: $target-wal was created"
 done
 
 # An image registered earlier and now gone: refused; --overwrite drops it and recovers.

@@ -1,16 +1,21 @@
-// loflat_colmap_match DATABASE.db --image_path DIR: LoFLAT matches into a COLMAP 3.8 database,
+// loflat_colmap_match DATABASE.db --image_path DIR: LoFLAT matches into a COLMAP database,
 // ready for `colmap mapper`. The run itself is colmap/colmap_match_run.h; this file parses the
 // options and gives the run the LoFLAT matcher.
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "colmap/camera_models.h"
 #include "colmap/colmap_match_run.h"
+#include "colmap/content_digest.h"
+#include "colmap/database_schema_release.h"
 #include "colmap/loflat_match_source.h"
 #include "colmap/pair_selection.h"
+#include "colmap/planned_options.h"
+#include "colmap/sharded_match_run.h"
 #include "common/command_line.h"
 #include "common/memory_budget.h"
 #include "inference/image_preprocess.h"
@@ -131,6 +136,7 @@ loflat::ColmapMatchOptions ParseMatchOptions(const loflat::CommandLine& cl,
   }
   options.verification.max_error_px = cl.GetDouble("max_error", 4.0, 0.1, 100.0);
   options.verification.min_num_inliers = cl.GetInt("min_num_inliers", 15, 5, 100000);
+  options.verification.min_inlier_share = cl.GetDouble("min_inlier_share", 0.5, 0.0, 1.0);
   options.threads = cl.GetInt("threads", 0, 0, 1024);
   options.batch_pairs = cl.GetInt("batch_pairs", 8, 1, 100000);
   options.overwrite = cl.Has("overwrite");
@@ -146,8 +152,60 @@ loflat::LoflatSourceOptions ParseSourceOptions(const loflat::CommandLine& cl) {
   source.threshold = cl.Has("threshold") ? cl.GetDouble("threshold", 0.2, 0.0, 1.0) : -1.0;
   source.bidirectional = cl.Has("bidirectional");
   source.refine_matches = !cl.Has("no_refine");
+  source.turn_search = !cl.Has("no_turn_search");
   source.cache_bytes = int64_t{cl.GetInt("cache_mb", 3072, 64, 1 << 20)} << 20;
   return source;
+}
+
+// The digest of the weights a backend loaded ("none" for a randomly initialised model).
+std::string WeightsDigest(const LoflatBackend& backend) {
+  const std::string& weights = backend.weights_description();
+  return weights.rfind("random", 0) == 0 ? "none" : loflat::FileDigestHex(weights);
+}
+
+// --shard K --plan DIR, or --merge DIR: the plan's options, refusing a command line that asks
+// for other ones (colmap/sharded_match_run.h).
+int RunShardOrMerge(const loflat::CommandLine& cl) {
+  using namespace loflat;
+  const bool merge = cl.Has("merge");
+  const std::string dir = merge ? cl.Get("merge") : cl.Get("plan");
+  if (dir.empty())
+    throw UsageError(merge ? "--merge needs the shard folder" : "--shard needs --plan DIR");
+  if (merge && cl.Has("shard")) throw UsageError("--merge and --shard exclude each other");
+  const MatchPlan plan = ReadPlan(dir);
+  const std::string image_path = cl.Get("image_path", plan.image_path);
+  LoflatSourceOptions source = ParseSourceOptions(cl);
+  ColmapMatchOptions matching = ParseMatchOptions(cl, image_path);
+  std::set<std::string> given;
+  for (const auto& entry : plan.options) {
+    if (cl.Has(entry.first)) given.insert(entry.first);
+  }
+  try {
+    CheckAgainstPlan(plan.options, RecordOptions(source, matching), given, PlanPath(dir));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+  ApplyRecordedOptions(plan.options, PlanPath(dir), &source, &matching);
+  if (merge) {
+    if (cl.positional().size() > 1) throw UsageError("expected at most one database");
+    const std::string database =
+        cl.positional().empty() ? cl.Get("database_path", plan.database_path) : cl.positional()[0];
+    const ColmapMatchSummary summary =
+        RunShardMerge(plan, dir, database, cl.Has("wait"),
+                      cl.GetInt("busy_timeout_s", 60, 0, 86400) * 1000, matching, std::cerr);
+    std::cout << FormatSummary(summary) << std::endl;
+    return 0;
+  }
+  if (!cl.positional().empty()) throw UsageError("a shard run reads no database");
+  const int shard = cl.GetInt("shard", 0, 0, 1 << 20);
+  const int threads = ConfigureTorchThreads(matching.threads);
+  LoflatBackend backend(source);
+  std::cerr << "loflat_colmap_match: shard " << shard << " of " << plan.num_shards << ", weights "
+            << backend.weights_description() << ", " << threads << " threads\n";
+  const ShardRunSummary summary =
+      RunMatchShard(plan, dir, shard, image_path, backend, WeightsDigest(backend), std::cerr);
+  std::cout << FormatShardSummary(summary) << std::endl;
+  return 0;
 }
 
 ToolOptions ParseOptions(const loflat::CommandLine& cl) {
@@ -164,6 +222,15 @@ ToolOptions ParseOptions(const loflat::CommandLine& cl) {
                               : loflat::DefaultMemoryBudgetBytes();
   r.busy_timeout_ms = cl.GetInt("busy_timeout_s", 60, 0, 86400) * 1000;
   r.wait = cl.Has("wait");
+  r.colmap_version = cl.Get("colmap_version");
+  if (!r.colmap_version.empty()) {
+    const auto release = loflat::ParseColmapRelease(r.colmap_version);
+    if (!release || !loflat::IsSupportedRelease(*release)) {
+      throw loflat::UsageError("--colmap_version '" + r.colmap_version +
+                               "' is not a supported COLMAP release (3.8 to 3.13, e.g. 3.8, 3.9, "
+                               "3.12)");
+    }
+  }
   o.source = ParseSourceOptions(cl);
   r.resize_longer_side = o.source.resize_longer_side;
   r.cache_bytes = o.source.cache_bytes;
@@ -195,9 +262,16 @@ int main(int argc, char** argv) {
           {"cell", "PX", "keypoint merging cell in image pixels (default: 2 matching pixels)"},
           {"bidirectional", "", "match both orders of each pair and take the union"},
           {"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
+          {"no_turn_search", "",
+           "never match a pair again with its second image turned (by default a pair with few "
+           "matches is retried at 90, 180 and 270 degrees and the best turn kept, for sideways "
+           "or upside-down photos)"},
           {"verify", "MODE", "builtin (OpenCV MAGSAC++, default) or colmap (matches_importer)"},
           {"max_error", "PX", "verification inlier threshold in pixels (default 4, as COLMAP)"},
           {"min_num_inliers", "N", "fewest inliers for a verified pair (default 15)"},
+          {"min_inlier_share", "S",
+           "builtin verification: a pair whose geometry explains fewer than this share of its "
+           "matches is rejected; 0 accepts any with min_num_inliers, as COLMAP (default 0.5)"},
           {"threads", "N", "CPU threads (default: all cores)"},
           {"cache_mb", "MB", "memory for cached per-image features (default 3072)"},
           {"batch_pairs", "N", "pairs per database transaction (default 8)"},
@@ -205,6 +279,17 @@ int main(int argc, char** argv) {
            "refuse a run whose estimated peak exceeds this (default: 75% of physical memory)"},
           {"busy_timeout_s", "S", "wait this long for SQLite's write lock (default 60)"},
           {"wait", "", "wait for another run on the same database instead of refusing"},
+          {"colmap_version", "V",
+           "COLMAP release whose schema a new database gets, 3.8 to 3.13 (default: the "
+           "installed colmap's, else 3.8); an existing database keeps its own"},
+          {"plan", "DIR",
+           "sharded matching: with --shards N, register the images and write the plan of N "
+           "shards into DIR (nothing is matched); with --shard K, match shard K of DIR's plan"},
+          {"shards", "N", "the number of shards of --plan"},
+          {"shard", "K", "match only shard K of --plan DIR into DIR (reads no database)"},
+          {"merge", "DIR",
+           "merge the shards of DIR's plan into its database (keypoints, verification; "
+           "resumable)"},
           {"overwrite", "",
            "replace keypoints and matches this tool did not write, damaged rows, and drop listed "
            "images that are missing or lack their camera"},
@@ -215,13 +300,17 @@ int main(int argc, char** argv) {
       std::cout << cl.Usage();
       return 0;
     }
+    if (cl.Has("shard") || cl.Has("merge")) return RunShardOrMerge(cl);
+    if (cl.Has("shards") && !cl.Has("plan")) throw UsageError("--shards needs --plan DIR");
     const ToolOptions o = ParseOptions(cl);
     if (!o.source.weights.empty() && !std::filesystem::exists(o.source.weights)) {
       throw std::runtime_error("weights file '" + o.source.weights + "' does not exist");
     }
     const int threads = ConfigureTorchThreads(o.request.matching.threads);
+    const LoflatBackend* made = nullptr;
     const auto make_matcher = [&]() -> std::unique_ptr<MatchingBackend> {
       auto backend = std::make_unique<LoflatBackend>(o.source);
+      made = backend.get();
       std::cerr << "loflat_colmap_match: weights " << backend->weights_description() << ", "
                 << threads << " threads, resize " << o.source.resize_longer_side << " (at most "
                 << o.source.max_upscale << "x an image's own size)\n";
@@ -231,6 +320,14 @@ int main(int argc, char** argv) {
       }
       return backend;
     };
+    if (cl.Has("plan")) {
+      const ShardPlanRequest plan{o.request, o.source, cl.Get("plan"),
+                                  cl.GetInt("shards", 1, 1, 1 << 20)};
+      const ShardPlanSummary summary = RunMatchPlan(
+          plan, make_matcher, [&]() { return WeightsDigest(*made); }, std::cerr);
+      std::cout << FormatPlanSummary(summary) << std::endl;
+      return 0;
+    }
     const ColmapMatchSummary summary = RunColmapMatch(o.request, make_matcher, std::cerr);
     std::cout << FormatSummary(summary) << std::endl;
     return 0;

@@ -7,6 +7,7 @@
 // model scoring, and nothing that links Ceres may link LibTorch.
 #include <algorithm>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -65,6 +66,8 @@ ColmapSettings ParseColmapSettings(const CommandLine& cl) {
     throw UsageError(std::string("--camera_model: ") + e.what());
   }
   colmap.single_camera = cl.Has("single_camera");
+  // The release picks the option names of every colmap call (3.13 renamed SiftExtraction.*).
+  colmap.release = DetectColmapRelease(colmap.colmap, std::cerr);
   return colmap;
 }
 
@@ -75,6 +78,7 @@ LoflatMatchSettings ParseLoflatSettings(const CommandLine& cl) {
   loflat.config = cl.Get("config");
   loflat.resize = cl.GetInt("resize", 0, 32, 8192);
   loflat.refine_matches = !cl.Has("no_match_refinement");
+  loflat.turn_search = !cl.Has("no_turn_search");
   return loflat;
 }
 
@@ -98,6 +102,33 @@ void ParseRefinement(const CommandLine& cl, ReconstructionRequest& o) {
   }
 }
 
+// --slurm N and its options: only the loflat matching and mapper of photos go to Slurm.
+void ParseSlurm(const CommandLine& cl, ReconstructionRequest& o) {
+  SlurmSettings& slurm = o.slurm;
+  const bool slurm_option_given =
+      cl.Has("slurm_mapper") || cl.Has("slurm_merge_mem_mb") || cl.Has("sbatch_options");
+  if (!cl.Has("slurm")) {
+    if (slurm_option_given) throw UsageError("--slurm_* and --sbatch_options need --slurm N");
+    return;
+  }
+  slurm.shards = cl.GetInt("slurm", 1, 1, 100000);
+  if (o.demo || o.refine || !o.gt.empty() || o.matchers != std::vector<std::string>{"loflat"}) {
+    throw UsageError(
+        "--slurm submits the loflat matching and mapper of --image_path and returns; it does not "
+        "combine with --demo, --gt, --refine or --matcher sift/both");
+  }
+  if (o.pipeline.colmap.threads > 0) slurm.cpus = o.pipeline.colmap.threads;
+  slurm.merge_mem_mb = cl.GetInt("slurm_merge_mem_mb", 4096, 256, 1 << 22);
+  slurm.mapper = cl.Get("slurm_mapper", "auto");
+  if (slurm.mapper != "auto" && slurm.mapper != "mapper" && slurm.mapper != "hierarchical_mapper" &&
+      slurm.mapper != "none") {
+    throw UsageError("--slurm_mapper must be auto, mapper, hierarchical_mapper or none, not '" +
+                     slurm.mapper + "'");
+  }
+  std::istringstream options(cl.Get("sbatch_options"));
+  for (std::string option; options >> option;) slurm.sbatch_options.push_back(option);
+}
+
 ReconstructionRequest ParseOptions(const CommandLine& cl) {
   ReconstructionRequest o;
   ParseInputs(cl, o);
@@ -105,6 +136,7 @@ ReconstructionRequest ParseOptions(const CommandLine& cl) {
   o.pipeline.loflat = ParseLoflatSettings(cl);
   o.pipeline.sift_pairs = o.pipeline.loflat.pairs.empty() ? "auto" : o.pipeline.loflat.pairs;
   ParseRefinement(cl, o);
+  ParseSlurm(cl, o);
   if (std::find(o.matchers.begin(), o.matchers.end(), "sift") != o.matchers.end()) {
     try {
       SiftMatcherCommand(o.pipeline.colmap, "database.db", o.pipeline.sift_pairs);
@@ -132,7 +164,8 @@ int main(int argc, char** argv) {
                      "its ground truth (instead of --image_path)"},
           OptionSpec{"matcher", "M", "loflat (default), sift or both"},
           OptionSpec{"gt", "SPEC",
-                     "ground truth: strecha:GT_DIR, middlebury:PAR_FILE or colmap:MODEL_DIR"},
+                     "ground truth: strecha:GT_DIR, middlebury:PAR_FILE, bundler:BUNDLE_FILE or "
+                     "colmap:MODEL_DIR"},
           OptionSpec{"pairs", "SPEC",
                      "pairs to match (loflat_colmap_match's spec; SIFT: auto/exhaustive, "
                      "sequential[:K], file:PATH)"},
@@ -142,6 +175,9 @@ int main(int argc, char** argv) {
           OptionSpec{
               "no_match_refinement", "",
               "LoFLAT: keep the fine stage's match positions (loflat_colmap_match --no_refine)"},
+          OptionSpec{"no_turn_search", "",
+                     "LoFLAT: never retry poorly matching pairs with one image turned by 90, 180 "
+                     "and 270 degrees (loflat_colmap_match --no_turn_search)"},
           OptionSpec{"refine", "",
                      "after the loflat mapper: photometric track refinement of the largest "
                      "model, point_triangulator and bundle_adjuster (refined model in "
@@ -157,6 +193,18 @@ int main(int argc, char** argv) {
           OptionSpec{"single_camera", "", "one camera for all images"},
           OptionSpec{"threads", "N", "CPU threads for every step (default: all cores)"},
           OptionSpec{"colmap", "PATH", "the colmap executable (default: colmap on PATH)"},
+          OptionSpec{"slurm", "N",
+                     "submit the loflat matching to Slurm in N shards, then the merge and "
+                     "the mapper (scripts/slurm/submit_matching.sh), print the job ids and "
+                     "return; the model appears in W/loflat/sparse"},
+          OptionSpec{"slurm_mapper", "M",
+                     "with --slurm: auto (default: hierarchical_mapper above 300 images), "
+                     "mapper, hierarchical_mapper or none"},
+          OptionSpec{"slurm_merge_mem_mb", "MB",
+                     "with --slurm: memory of the merge and mapper jobs (default 4096)"},
+          OptionSpec{"sbatch_options", "LIST",
+                     "with --slurm: space-separated options for every sbatch, e.g. "
+                     "'--partition=cpu --time=12:00:00'"},
           OptionSpec{"match_tool", "PATH",
                      "loflat_colmap_match (default: beside this tool's build, else PATH)"},
           OptionSpec{"render_tool", "PATH",
@@ -174,6 +222,7 @@ int main(int argc, char** argv) {
     if (cl.Has("render_tool")) tools.render_tool = cl.Get("render_tool");
     tools.self_exe = loflat::SelfExecutable();
     loflat::PrepareReconstruction(request, tools);
+    if (request.slurm.shards > 0) return loflat::SubmitToSlurm(request, std::cerr, std::cout);
     return loflat::RunReconstruction(std::move(request), std::cerr, std::cout);
   });
 }

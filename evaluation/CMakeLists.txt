@@ -10,7 +10,7 @@ add_library(loflat_scene_gt
   turned_views.cc
 )
 target_include_directories(loflat_scene_gt PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(loflat_scene_gt PUBLIC opencv_core Eigen3::Eigen)
+target_link_libraries(loflat_scene_gt PUBLIC opencv_core opencv_imgcodecs Eigen3::Eigen)
 
 # Sampson refinement of two-view poses (Ceres, no LibTorch) for loflat_eval_pairs' magsac
 # estimator; loflat_evaluation links it, so its binaries link OpenBLAS first.

@@ -67,13 +67,6 @@ std::pair<std::string, std::string> SplitTwoPaths(const std::string& rest, const
   return {rest.substr(0, split), rest.substr(split + 1)};
 }
 
-// Width and height of an image file.
-cv::Size ImageSize(const std::string& path) {
-  const cv::Mat image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
-  return image.size();
-}
-
 // The cameras of a scene spec, before images are checked.
 std::vector<SceneCamera> ReadSpecCameras(const SceneSpec& spec, std::vector<std::string>* dropped) {
   if (spec.kind == "strecha") return ReadStrechaCameras(spec.images_dir, spec.gt_path);
@@ -93,7 +86,7 @@ std::vector<SceneCamera> ReadSpecCameras(const SceneSpec& spec, std::vector<std:
   }
   for (SceneCamera& camera : cameras) {
     if (!fs::is_regular_file(camera.image_path)) continue;  // counted as without image
-    const cv::Size size = ImageSize(camera.image_path);
+    const cv::Size size = ImageFileSize(camera.image_path);
     camera.width = size.width;
     camera.height = size.height;
     if (!fs::is_regular_file(camera.depth_path)) {
@@ -105,30 +98,6 @@ std::vector<SceneCamera> ReadSpecCameras(const SceneSpec& spec, std::vector<std:
 }
 
 }  // namespace
-
-std::vector<BundlerImage> ListBundlerImages(const std::string& images_dir) {
-  std::error_code ec;
-  if (!fs::is_directory(images_dir, ec)) {
-    throw std::runtime_error("image folder '" + images_dir + "' does not exist");
-  }
-  std::vector<fs::path> files;
-  for (const auto& entry : fs::directory_iterator(images_dir)) {
-    std::string extension = entry.path().extension().string();
-    std::transform(extension.begin(), extension.end(), extension.begin(),
-                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    if (entry.is_regular_file() && (extension == ".jpg" || extension == ".jpeg" ||
-                                    extension == ".png" || extension == ".ppm")) {
-      files.push_back(entry.path());
-    }
-  }
-  std::sort(files.begin(), files.end());
-  std::vector<BundlerImage> images;
-  for (const fs::path& file : files) {
-    const cv::Size size = ImageSize(file.string());
-    images.push_back({file.string(), size.width, size.height});
-  }
-  return images;
-}
 
 SceneSpec ParseSceneSpec(const std::string& spec) {
   const size_t colon = spec.find(':');

@@ -54,10 +54,6 @@ SceneSpec ParseSceneSpec(const std::string& spec);
 // ground truth or images, a missing depth map, or fewer than two images.
 PairBenchmark LoadSceneBenchmark(const SceneSpec& spec);
 
-// The images of a Bundler scene, in Bundler's camera order, with their sizes. Throws
-// std::runtime_error naming the folder or an unreadable image.
-std::vector<BundlerImage> ListBundlerImages(const std::string& images_dir);
-
 // Whether every camera of a pose benchmark has a depth map (the depth check applies).
 bool HasDepth(const PairBenchmark& benchmark);
 

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -421,6 +422,36 @@ std::vector<SceneCamera> ReadMegaDepthCameras(const std::string& cameras_file) {
     cameras.push_back(camera);
   }
   return cameras;
+}
+
+cv::Size ImageFileSize(const std::string& path) {
+  const cv::Mat image = cv::imread(path, cv::IMREAD_UNCHANGED);
+  if (image.empty()) throw std::runtime_error("cannot read image '" + path + "'");
+  return image.size();
+}
+
+std::vector<BundlerImage> ListBundlerImages(const std::string& images_dir) {
+  std::error_code ec;
+  if (!fs::is_directory(images_dir, ec)) {
+    throw std::runtime_error("image folder '" + images_dir + "' does not exist");
+  }
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(images_dir)) {
+    std::string extension = entry.path().extension().string();
+    std::transform(extension.begin(), extension.end(), extension.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (entry.is_regular_file() && (extension == ".jpg" || extension == ".jpeg" ||
+                                    extension == ".png" || extension == ".ppm")) {
+      files.push_back(entry.path());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  std::vector<BundlerImage> images;
+  for (const fs::path& file : files) {
+    const cv::Size size = ImageFileSize(file.string());
+    images.push_back({file.string(), size.width, size.height});
+  }
+  return images;
 }
 
 }  // namespace loflat

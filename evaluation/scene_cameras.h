@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,13 @@ struct BundlerCameras {
 // images.size().
 BundlerCameras ReadBundlerCameras(const std::string& bundle_file,
                                   const std::vector<BundlerImage>& images);
+
+// The images of a Bundler scene folder (jpg, jpeg, png, ppm, sorted by name: Bundler's camera
+// order), with their sizes. Throws std::runtime_error naming the folder or an unreadable image.
+std::vector<BundlerImage> ListBundlerImages(const std::string& images_dir);
+
+// Width and height of an image file; throws std::runtime_error naming it if it cannot be read.
+cv::Size ImageFileSize(const std::string& path);
 
 // Pinhole intrinsics without skew.
 struct PinholeIntrinsics {

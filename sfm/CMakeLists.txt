@@ -73,7 +73,7 @@ if(LOFLAT_BUILD_TESTS)
                               ${RECONSTRUCT} --image_path ${NOWHERE} --workspace ${RECON_WS}
                               --matcher orb)
   loflat_cli_test(reconstruct_bad_gt 2 "--gt must be strecha:GT_DIR" ${RECONSTRUCT}
-                              --image_path ${NOWHERE} --workspace ${RECON_WS} --gt bundler:x)
+                              --image_path ${NOWHERE} --workspace ${RECON_WS} --gt bogus:x)
   loflat_cli_test(reconstruct_bad_camera_model 2 "--camera_model" ${RECONSTRUCT}
                               --image_path ${NOWHERE} --workspace ${RECON_WS}
                               --camera_model FISHEYE_X)

@@ -16,10 +16,11 @@ GroundTruthSpec ParseGroundTruthSpec(const std::string& spec) {
     parsed.kind = spec.substr(0, colon);
     parsed.path = spec.substr(colon + 1);
   }
-  if ((parsed.kind != "strecha" && parsed.kind != "middlebury" && parsed.kind != "colmap") ||
-      parsed.path.empty()) {
+  const bool known = parsed.kind == "strecha" || parsed.kind == "middlebury" ||
+                     parsed.kind == "bundler" || parsed.kind == "colmap";
+  if (!known || parsed.path.empty()) {
     throw std::invalid_argument(
-        "--gt must be strecha:GT_DIR, middlebury:PAR_FILE or "
+        "--gt must be strecha:GT_DIR, middlebury:PAR_FILE, bundler:BUNDLE_FILE or "
         "colmap:MODEL_DIR, not '" +
         spec + "'");
   }
@@ -33,6 +34,8 @@ std::vector<SceneCamera> LoadGroundTruth(const GroundTruthSpec& spec,
     cameras = ReadStrechaCameras(image_path, spec.path);
   } else if (spec.kind == "middlebury") {
     cameras = ReadMiddleburyCameras(spec.path);
+  } else if (spec.kind == "bundler") {
+    cameras = ReadBundlerCameras(spec.path, ListBundlerImages(image_path)).cameras;
   } else if (spec.kind == "colmap") {
     if (!fs::is_directory(spec.path)) {
       throw std::runtime_error("ground-truth model folder '" + spec.path + "' does not exist");

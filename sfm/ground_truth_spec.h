@@ -9,9 +9,10 @@
 
 namespace loflat {
 
-// --gt SPEC: "strecha:GT_DIR", "middlebury:PAR_FILE" or "colmap:MODEL_DIR".
+// --gt SPEC: "strecha:GT_DIR", "middlebury:PAR_FILE", "bundler:BUNDLE_FILE" (its cameras are the
+// image folder's images in name order) or "colmap:MODEL_DIR".
 struct GroundTruthSpec {
-  std::string kind;  // "strecha", "middlebury" or "colmap"
+  std::string kind;  // "strecha", "middlebury", "bundler" or "colmap"
   std::string path;
 };
 

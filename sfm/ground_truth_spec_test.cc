@@ -3,20 +3,24 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <filesystem>
 #include <sstream>
 
 #include "sfm/pipeline_test_fixture.h"
+#include "tests/shared_data.h"
 
 namespace loflat {
 namespace {
 
-TEST(GroundTruthSpec, ParsesTheThreeKindsAndRejectsOthers) {
+TEST(GroundTruthSpec, ParsesTheFourKindsAndRejectsOthers) {
   const GroundTruthSpec strecha = ParseGroundTruthSpec("strecha:/a/b:c");
   EXPECT_EQ(strecha.kind, "strecha");
   EXPECT_EQ(strecha.path, "/a/b:c");
   EXPECT_EQ(ParseGroundTruthSpec("middlebury:p.txt").kind, "middlebury");
   EXPECT_EQ(ParseGroundTruthSpec("colmap:m").path, "m");
-  for (const char* bad : {"strecha", "strecha:", "bundler:x", ":x", ""}) {
+  EXPECT_EQ(ParseGroundTruthSpec("bundler:b.out").kind, "bundler");
+  for (const char* bad : {"strecha", "strecha:", "bogus:x", ":x", ""}) {
     EXPECT_THROW(ParseGroundTruthSpec(bad), std::invalid_argument) << bad;
   }
 }
@@ -42,6 +46,24 @@ TEST_F(PipelineTest, StrechaGroundTruthRotationsAreOrthonormalisedKeepingCentres
   EXPECT_NEAR(c.R.determinant(), 1.0, 1e-14);
   EXPECT_LT((c.R - R_exact.transpose()).cwiseAbs().maxCoeff(), 2e-6);
   EXPECT_LT((-(c.R.transpose() * c.t) - Eigen::Vector3d(1.5, -2, 3)).norm(), 1e-12);
+}
+
+// kermit's bundle.out: the cameras of its reconstructed images, in the folder's name order.
+TEST(GroundTruthSpec, BundlerCamerasFollowTheImageFolder) {
+  const std::filesystem::path kermit = testing::SharedPath("data/scenes/kermit");
+  if (kermit.empty()) GTEST_SKIP() << "../shared/data/scenes/kermit is not there";
+  const std::vector<SceneCamera> cameras =
+      LoadGroundTruth(ParseGroundTruthSpec("bundler:" + (kermit / "bundle.out").string()),
+                      (kermit / "images").string());
+  ASSERT_EQ(cameras.size(), 9u);
+  for (const SceneCamera& c : cameras) {
+    EXPECT_EQ(c.width, 640) << c.name;
+    EXPECT_NEAR(c.R.determinant(), 1.0, 1e-6) << c.name;
+    EXPECT_EQ(std::filesystem::path(c.image_path).parent_path(), kermit / "images");
+  }
+  EXPECT_TRUE(
+      std::is_sorted(cameras.begin(), cameras.end(),
+                     [](const SceneCamera& a, const SceneCamera& b) { return a.name < b.name; }));
 }
 
 TEST_F(PipelineTest, GroundTruthErrorsNameTheSource) {

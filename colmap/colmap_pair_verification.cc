@@ -9,10 +9,20 @@
 
 namespace loflat {
 
+MatchesImporterOptionNames OptionNamesOfRelease(const std::optional<ColmapRelease>& release) {
+  MatchesImporterOptionNames names;
+  if (!release) return names;
+  if (release->MinorKey() >= ColmapRelease{3, 9}.MinorKey()) names.verification = "TwoViewGeometry";
+  if (release->MinorKey() >= ColmapRelease{3, 13}.MinorKey()) names.matching = "FeatureMatching";
+  return names;
+}
+
 std::vector<std::string> MatchesImporterCommand(const std::string& colmap,
                                                 const std::string& database_path,
                                                 const std::string& list_path, int threads,
-                                                const VerificationOptions& v) {
+                                                const VerificationOptions& v,
+                                                const MatchesImporterOptionNames& names) {
+  const std::string m = "--" + names.matching + ".", g = "--" + names.verification + ".";
   return {colmap,
           "matches_importer",
           "--database_path",
@@ -21,19 +31,19 @@ std::vector<std::string> MatchesImporterCommand(const std::string& colmap,
           list_path,
           "--match_type",
           "pairs",
-          "--SiftMatching.use_gpu",
+          m + "use_gpu",
           "0",
-          "--SiftMatching.num_threads",
+          m + "num_threads",
           std::to_string(threads > 0 ? threads : -1),
-          "--SiftMatching.max_error",
+          g + "max_error",
           std::to_string(v.max_error_px),
-          "--SiftMatching.confidence",
+          g + "confidence",
           std::to_string(v.confidence),
-          "--SiftMatching.max_num_trials",
+          g + "max_num_trials",
           std::to_string(v.max_iterations),
-          "--SiftMatching.min_inlier_ratio",
+          g + "min_inlier_ratio",
           std::to_string(v.min_inlier_ratio),
-          "--SiftMatching.min_num_inliers",
+          g + "min_num_inliers",
           std::to_string(v.min_num_inliers)};
 }
 
@@ -61,8 +71,11 @@ void VerifyWithColmap(ColmapDatabase& db, const std::vector<ImageRow>& images,
                       const VerificationOptions& verification, std::ostream& log) {
   const std::string list_path = db.path() + ".loflat_pairs.txt";
   WriteMatchedPairList(db, images, list_path);
-  const std::vector<std::string> command =
-      MatchesImporterCommand(colmap, db.path(), list_path, threads, verification);
+  std::string why;
+  const std::optional<ColmapRelease> release = QueryColmapRelease(colmap, &why);
+  if (!release) log << "verification: " << why << "; using COLMAP 3.8's option names\n";
+  const std::vector<std::string> command = MatchesImporterCommand(
+      colmap, db.path(), list_path, threads, verification, OptionNamesOfRelease(release));
   log << "verification: " << CommandString(command) << "\n";
   const ProcessResult result = RunProcess(command, db.path() + ".loflat_colmap.log");
   if (result.exit_code != 0) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -48,6 +49,21 @@ TEST(MatchesImporterCommand, PassesTheVerificationSettingsOnTheCpu) {
     EXPECT_TRUE(Contains(MatchesImporterCommand("colmap", "d", "l", threads, v),
                          "--SiftMatching.num_threads", "-1"));
   }
+}
+
+// The option groups follow the release (3.9 moved the verification options to
+// TwoViewGeometry.*, 3.13 use_gpu and num_threads to FeatureMatching.*).
+TEST(MatchesImporterCommand, UsesTheOptionNamesOfTheRelease) {
+  EXPECT_EQ(OptionNamesOfRelease(std::nullopt).verification, "SiftMatching");
+  EXPECT_EQ(OptionNamesOfRelease(ColmapRelease{3, 8}).matching, "SiftMatching");
+  const MatchesImporterOptionNames v3_12 = OptionNamesOfRelease(ColmapRelease{3, 12, 6});
+  EXPECT_EQ(v3_12.verification, "TwoViewGeometry");
+  EXPECT_EQ(v3_12.matching, "SiftMatching");
+  const auto argv = MatchesImporterCommand("colmap", "d", "l", 2, {},
+                                           OptionNamesOfRelease(ColmapRelease{3, 13, 0}));
+  EXPECT_TRUE(Contains(argv, "--FeatureMatching.use_gpu", "0"));
+  EXPECT_TRUE(Contains(argv, "--TwoViewGeometry.min_num_inliers", "15"));
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--SiftMatching.max_error"), 0);
 }
 
 class MatchedPairListTest : public testing::Test {

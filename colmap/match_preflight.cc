@@ -46,7 +46,6 @@ MemoryNeed EstimateRunMemory(const NamedImageSizes& sizes, const MatchingBackend
       need.model_size = input;
     }
   }
-  if (model.any_quarter_turn) grid_h = grid_w = std::max(grid_h, grid_w);
   // A turn search caches up to four turns of an image.
   if (model.any_quarter_turn) features *= 4;
   need.bytes = EstimatePairPeakBytes(model, grid_h, grid_w) + std::min(cache_bytes, features);

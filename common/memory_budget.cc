@@ -24,6 +24,8 @@ constexpr int64_t kMinSlabRows = 64;
 
 int64_t EstimatePairPeakBytes(const PairMemoryModel& model, int64_t grid_height,
                               int64_t grid_width) {
+  // A turned image swaps its grid's sides: the common grid may span both.
+  if (model.any_quarter_turn) grid_height = grid_width = std::max(grid_height, grid_width);
   const int64_t cells = std::max<int64_t>(0, grid_height) * std::max<int64_t>(0, grid_width);
   // One coarse cell is 4x4 positions at 1/2 resolution, 2x2 at 1/4 and one at 1/8.
   const int64_t floats_per_cell =

@@ -20,8 +20,8 @@ struct PairMemoryModel {
   // path holds the similarity, both softmaxes and their product, L x S float32 each.
   bool streamed_matching = true;
   int threads = 1;
-  // Images may be matched turned by 90 degrees (a turn search), so a pair's common grid spans
-  // both orientations of each.
+  // Images may be matched turned by 90 degrees (a turn search): EstimatePairPeakBytes takes the
+  // common grid square, spanning both orientations.
   bool any_quarter_turn = false;
 };
 

@@ -17,6 +17,16 @@ PairMemoryModel SmallModel() {
   return model;
 }
 
+// A turn search may swap a grid's sides: the estimate is that of the square grid.
+TEST(MemoryBudget, AnyQuarterTurnEstimatesTheSquareGrid) {
+  PairMemoryModel model;
+  model.threads = 2;
+  const int64_t upright = EstimatePairPeakBytes(model, 60, 80);
+  model.any_quarter_turn = true;
+  EXPECT_EQ(EstimatePairPeakBytes(model, 60, 80), EstimatePairPeakBytes(model, 80, 80));
+  EXPECT_GT(EstimatePairPeakBytes(model, 60, 80), upright);
+}
+
 TEST(MemoryBudget, MatchesAHandComputation) {
   const PairMemoryModel model = SmallModel();
   // 80x60 cells (640x480): 4800 cells x (16*64 + 4*96 + 128 = 1536 floats) x 4 bytes x 4.5 maps,

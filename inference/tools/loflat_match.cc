@@ -37,7 +37,7 @@ cv::Mat ReadColourForPicture(const std::string& path) {
 
 // Refuses a pair whose estimated peak memory exceeds the budget, naming the image that sets the
 // coarse grid and the --resize that would fit. `any_turn_of_b`: b may be matched turned by 90
-// degrees, so the common grid spans both of its orientations.
+// degrees (PairMemoryModel::any_quarter_turn).
 void CheckMemoryBudget(PairMatcher& matcher, const cv::Mat& a, const std::string& name_a,
                        const cv::Mat& b, const std::string& name_b, bool any_turn_of_b,
                        int64_t budget) {
@@ -45,16 +45,14 @@ void CheckMemoryBudget(PairMatcher& matcher, const cv::Mat& a, const std::string
   for (const torch::Tensor& p : matcher.model()->parameters()) {
     weight_bytes += p.numel() * static_cast<int64_t>(sizeof(float));
   }
-  const PairMemoryModel model =
-      MemoryModelOf(matcher.model()->config(), weight_bytes, matcher.fast_path() != nullptr,
-                    torch::get_num_threads());
+  PairMemoryModel model = MemoryModelOf(matcher.model()->config(), weight_bytes,
+                                        matcher.fast_path() != nullptr, torch::get_num_threads());
+  model.any_quarter_turn = any_turn_of_b;
   const auto bytes_at = [&](int resize) {
     try {
       const cv::Size sa = ModelInputSize(a.size(), resize), sb = ModelInputSize(b.size(), resize);
-      const int b_height = any_turn_of_b ? std::max(sb.height, sb.width) : sb.height;
-      const int b_width = any_turn_of_b ? b_height : sb.width;
-      return EstimatePairPeakBytes(model, std::max(sa.height, b_height) / 8,
-                                   std::max(sa.width, b_width) / 8);
+      return EstimatePairPeakBytes(model, std::max(sa.height, sb.height) / 8,
+                                   std::max(sa.width, sb.width) / 8);
     } catch (const std::invalid_argument&) {  // an image too small at this size
       return std::numeric_limits<int64_t>::max();
     }

@@ -7,6 +7,7 @@
 
 #include "common/image_files.h"
 #include "common/stopwatch.h"
+#include "inference/anchor_lattice.h"
 #include "inference/image_preprocess.h"
 #include "inference/turn_search.h"
 #include "model/io/model_loading.h"
@@ -58,6 +59,8 @@ LoflatMatchSource::LoflatMatchSource(std::vector<std::string> image_paths,
   fp << "loflat config=" << preset << " weights=" << weights_description_
      << " resize=" << options_.resize_longer_side << " threshold=" << options_.threshold
      << " bidirectional=" << options_.bidirectional;
+  if (options_.anchor_stride < 1) throw std::invalid_argument("anchor_stride must be >= 1");
+  if (options_.anchor_stride > 1) fp << " anchor_stride=" << options_.anchor_stride;
   if (options_.turn_search) fp << " turn_search=1";
   // Unrefined ends were the only kind before the option existed: no suffix keeps their resume.
   if (options_.refine_matches) {
@@ -182,11 +185,12 @@ std::vector<PointMatch> LoflatMatchSource::Match(int a, int b) {
   } else {
     out = matcher_->Match(fa, fb);
   }
+  out = KeepAnchoredOnLattice(std::move(out), fa.transform, options_.anchor_stride);
   if (options_.bidirectional) {
     const ImageFeatures& turned_b = Features(b, a, turns);  // fb may be evicted by now
-    for (const PointMatch& m : matcher_->Match(turned_b, fa)) {
-      out.push_back({m.x1, m.y1, m.x0, m.y0, m.confidence});
-    }
+    const std::vector<PointMatch> reverse = KeepAnchoredOnLattice(
+        matcher_->Match(turned_b, fa), turned_b.transform, options_.anchor_stride);
+    for (const PointMatch& m : reverse) out.push_back({m.x1, m.y1, m.x0, m.y0, m.confidence});
   }
   pair_seconds_ += SecondsSince(start);
   return out;

@@ -13,8 +13,13 @@ struct LoflatSourceOptions {
   std::string config;            // empty: the weights' own preset
   int resize_longer_side = 840;  // matching resolution
   double threshold = -1.0;       // coarse threshold; < 0 keeps the model's
-  bool bidirectional = false;    // match (a, b) and (b, a) and take the union
-  bool refine_matches = true;    // photometric sub-pixel refinement (match_refinement.h)
+  // Match (a, b) and (b, a) and take the union: every image is image 0 of each of its pairs, so
+  // its anchors (inference/anchor_lattice.h) are tracks through all the images that match them.
+  bool bidirectional = true;
+  // Keep only the matches whose anchor (image-0 end) lies on every anchor_stride-th coarse cell
+  // in x and y: stride^2 fewer 3D points, each seen from as many images.
+  int anchor_stride = 2;
+  bool refine_matches = true;  // photometric sub-pixel refinement (match_refinement.h)
   // A pair that matches poorly is matched again with its second image turned by 90, 180 and 270
   // degrees, and the best turn kept (inference/turn_search.h): photos taken sideways or upside
   // down against the others.

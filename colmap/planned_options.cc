@@ -65,6 +65,7 @@ OptionRecord RecordOptions(const LoflatSourceOptions& source, const ColmapMatchO
   r["resize"] = std::to_string(source.resize_longer_side);
   r["threshold"] = Exact(source.threshold);
   r["bidirectional"] = Flag(source.bidirectional);
+  r["anchor_stride"] = std::to_string(source.anchor_stride);
   r["no_refine"] = Flag(!source.refine_matches);
   r["turn_search"] = Flag(source.turn_search);
   r["max_upscale"] = Exact(source.max_upscale);
@@ -88,6 +89,7 @@ void ApplyRecordedOptions(const OptionRecord& record, const std::string& plan_pa
   source->resize_longer_side = r.Integer("resize");
   source->threshold = r.Number("threshold");
   source->bidirectional = r.Flag("bidirectional");
+  source->anchor_stride = r.Integer("anchor_stride");
   source->refine_matches = !r.Flag("no_refine");
   source->turn_search = r.Flag("turn_search");
   source->max_upscale = r.Number("max_upscale");

@@ -1,6 +1,7 @@
 # inference/: matching a pair fast: image preprocessing, the folded inference network, streamed
 # coarse matching, match refinement and pictures, threads, memory and profiling.
 add_library(loflat_inference
+  anchor_lattice.cc
   coarse_matching_streamed.cc
   cpu_allocator.cc
   flops.cc
@@ -26,6 +27,7 @@ loflat_tool(loflat_bench TORCH LIBS loflat_inference)
 
 loflat_add_test(loflat_inference_tests TORCH
   SOURCES
+    anchor_lattice_test.cc
     coarse_matching_streamed_test.cc
     cpu_allocator_test.cc
     feature_cache_test.cc

@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
 # Measures what docs/performance.md reports and writes it to OUT.md: loflat_bench's per-stage and
 # per-pair times of both presets at 640x480 (bf16, 2 threads), the shipped weights' bf16-vs-fp32
-# agreement, the 1600x1200 `loflat` pair with its peak resident memory, and the dev benchmarks
-# against SIFT, each figure with the command that measured it.
-#   scripts/performance_report.sh [--quick] [--dev DIR] OUT.md
+# agreement, the 1600x1200 `loflat` pair with its peak resident memory, the dev benchmarks
+# against SIFT and the dev reconstructions against COLMAP's SIFT, each figure with the command
+# that measured it.
+#   scripts/performance_report.sh [--quick] [--dev DIR] [--recon DIR] OUT.md
 # --dev DIR reuses the results of an earlier `scripts/dev_benchmarks.sh DIR` run instead of
-# running it (the longest step). --quick tests this script: one repeat at 320x240, no 1600x1200
+# running it; --recon DIR those of `scripts/dev_reconstructions.sh DIR` (the longest steps;
+# --quick runs no reconstructions). --quick tests this script: one repeat at 320x240, no 1600x1200
 # run, one RANSAC run per pair; its figures are not for comparison. Raw outputs stay in
 # ${LOFLAT_BUILD_DIR:-build}/performance/. Run alone: other processes on the cores change every
 # figure.
 set -euo pipefail
 
 usage() {
-  echo "usage: scripts/performance_report.sh [--quick] [--dev DIR] OUT.md" >&2
+  echo "usage: scripts/performance_report.sh [--quick] [--dev DIR] [--recon DIR] OUT.md" >&2
   exit 2
 }
 
@@ -23,6 +25,7 @@ fail() {
 
 quick=0
 dev=""
+recon=""
 out=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -30,6 +33,11 @@ while [ $# -gt 0 ]; do
     --dev)
       [ $# -ge 2 ] || usage
       dev=$(realpath -m "$2")
+      shift
+      ;;
+    --recon)
+      [ $# -ge 2 ] || usage
+      recon=$(realpath -m "$2")
       shift
       ;;
     --help | -h) usage ;;
@@ -56,6 +64,11 @@ if [ -n "$dev" ]; then
 else
   [ -x "$build/bin/loflat_eval_pairs" ] || fail "$build/bin/loflat_eval_pairs is not built"
 fi
+if [ -n "$recon" ]; then
+  [ -f "$recon/summary.md" ] || fail "$recon/summary.md is missing: not a scripts/dev_reconstructions.sh result"
+elif [ "$quick" = 0 ]; then
+  [ -x "$build/bin/loflat_reconstruct" ] || fail "$build/bin/loflat_reconstruct is not built"
+fi
 command -v python3 > /dev/null || fail "python3 is missing"
 mkdir -p "$(dirname "$out")"
 
@@ -76,6 +89,7 @@ steps=4  # two presets, the dev benchmarks, writing
 [ "$path" = bf16 ] && steps=$((steps + 1))
 [ "$quick" = 1 ] || steps=$((steps + 1))
 [ -n "$dev" ] && steps=$((steps - 1))
+[ "$quick" = 0 ] && [ -z "$recon" ] && steps=$((steps + 1))
 
 start=$(date +%s)
 load_at_start=$(cut -d' ' -f1-3 /proc/loadavg)
@@ -122,6 +136,15 @@ if [ -z "$dev" ]; then
   scripts/dev_benchmarks.sh "$raw/dev" --ransac_runs "$ransac_runs" > "$raw/dev.txt" ||
     fail "scripts/dev_benchmarks.sh failed; its log: $raw/dev.txt"
 fi
+recon_measured=0
+if [ "$quick" = 0 ] && [ -z "$recon" ]; then
+  recon=$(realpath -m "$raw/recon")
+  rm -rf "$recon"
+  progress "scripts/dev_reconstructions.sh (LoFLAT and COLMAP SIFT on four scenes)"
+  scripts/dev_reconstructions.sh "$recon" > "$raw/recon.txt" 2>&1 ||
+    fail "scripts/dev_reconstructions.sh failed; its log: $raw/recon.txt"
+  recon_measured=1
+fi
 
 progress "writing $out"
 cpu=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
@@ -131,10 +154,11 @@ changes=$(GIT_OPTIONAL_LOCKS=0 git status --porcelain --untracked-files=no 2> /d
 dirty=0
 [ -n "$changes" ] && dirty=1
 python3 - "$out" "$raw" "$dev" "$quick" "$path" "$cpu" "$cores" "$commit" "$dirty" \
-  "$(date '+%Y-%m-%d %H:%M %Z')" "$load_at_start" "$weights" << 'PY'
+  "$(date '+%Y-%m-%d %H:%M %Z')" "$load_at_start" "$weights" "$recon" "$recon_measured" << 'PY'
 import json, os, re, sys, time
 
-(out, raw, dev, quick, path, cpu, cores, commit, dirty, date, load, weights) = sys.argv[1:]
+(out, raw, dev, quick, path, cpu, cores, commit, dirty, date, load, weights, recon,
+ recon_measured) = sys.argv[1:]
 quick = quick == "1"
 
 
@@ -376,6 +400,29 @@ emit("LoFLAT within 3 px: on scenes with depth maps, the share of depth-checked 
 emit("")
 for head in heads:
     emit(f"- {head}")
+emit("")
+
+# ---- Reconstructions
+emit("## Reconstructions")
+emit("")
+if not recon:
+    emit("Not run by `--quick`.")
+else:
+    with open(os.path.join(recon, "summary.md")) as f:
+        table = f.read().strip()
+    emit("`loflat_reconstruct --matcher both` on the dev scenes with ground truth: LoFLAT's "
+         "default pipeline and COLMAP's own SIFT pipeline in the same run (the README's "
+         "\"From photos to a scored model\"). AUC of the all-pairs relative pose error in "
+         "degrees; the worst rotation error is that of the worst registered camera after the "
+         "Sim3 alignment; times in seconds.")
+    emit("")
+    code("scripts/dev_reconstructions.sh OUT_DIR")
+    if recon_measured != "1":
+        stamp = time.strftime("%Y-%m-%d %H:%M %Z", time.localtime(
+            os.path.getmtime(os.path.join(recon, "summary.md"))))
+        emit(f"(reused: the results in `{recon}`, written {stamp}, not measured by this run.)")
+        emit("")
+    emit(table)
 
 # What follows the marker in the existing document (measurements behind design choices, each
 # with how it was measured) is kept as it is: those are not rerun by this script.

@@ -17,6 +17,7 @@ target_link_libraries(loflat_models PUBLIC loflat_scene_gt loflat_camera_models 
 # Photos to a scored model: drives colmap and the matcher tool as processes (loflat_colmap_match
 # links LibTorch, this links Ceres), writes report.json/.md and the PNG plots.
 add_library(loflat_pipeline
+  camera_removal.cc
   camera_support.cc
   colmap_commands.cc
   database_counts.cc
@@ -39,6 +40,7 @@ loflat_tool(loflat_reconstruct LIBS loflat_pipeline)
 
 loflat_add_test(loflat_sfm_tests
   SOURCES
+    camera_removal_test.cc
     camera_support_test.cc
     colmap_commands_test.cc
     colmap_model_test.cc

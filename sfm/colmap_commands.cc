@@ -94,10 +94,23 @@ std::vector<std::string> SiftMatcherCommand(const ColmapSettings& settings,
   return argv;
 }
 
-std::vector<std::string> DenseMapperOptions() {
-  return {
-      "--Mapper.tri_ignore_two_view_tracks", "0", "--Mapper.ba_local_max_num_iterations",  "40",
-      "--Mapper.ba_local_max_refinements",   "3", "--Mapper.ba_global_max_num_iterations", "100"};
+std::vector<std::string> DenseMapperOptions(MatchKind kind) {
+  switch (kind) {
+    case MatchKind::kDense:
+      return {"--Mapper.tri_ignore_two_view_tracks",   "0",
+              "--Mapper.ba_local_max_num_iterations",  "40",
+              "--Mapper.ba_local_max_refinements",     "3",
+              "--Mapper.ba_global_max_num_iterations", "100"};
+    case MatchKind::kAnchoredDense:
+    case MatchKind::kSift:
+      break;
+  }
+  return {};
+}
+
+MatchKind MatchKindOf(const std::string& matcher, const LoflatMatchSettings& loflat) {
+  if (matcher == "sift") return MatchKind::kSift;
+  return loflat.bidirectional ? MatchKind::kAnchoredDense : MatchKind::kDense;
 }
 
 std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind kind,
@@ -111,10 +124,8 @@ std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind
   // 10-image collection with one image that does not register ends with no model at all
   // (measured on sacre_coeur); the report takes the largest model anyway.
   argv.insert(argv.end(), {"--Mapper.min_model_size", "3"});
-  if (kind == MatchKind::kDense) {
-    const std::vector<std::string> dense = DenseMapperOptions();
-    argv.insert(argv.end(), dense.begin(), dense.end());
-  }
+  const std::vector<std::string> dense = DenseMapperOptions(kind);
+  argv.insert(argv.end(), dense.begin(), dense.end());
   return argv;
 }
 
@@ -129,10 +140,8 @@ std::vector<std::string> PointTriangulatorCommand(const ColmapSettings& settings
                                    "--input_path",  input_path,           "--output_path",
                                    output_path,     "--clear_points",     Bool(clear_points)};
   AddThreads(argv, "--Mapper.num_threads", settings.threads);
-  if (kind == MatchKind::kDense) {
-    const std::vector<std::string> dense = DenseMapperOptions();
-    argv.insert(argv.end(), dense.begin(), dense.end());
-  }
+  const std::vector<std::string> dense = DenseMapperOptions(kind);
+  argv.insert(argv.end(), dense.begin(), dense.end());
   return argv;
 }
 
@@ -155,6 +164,14 @@ std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
           "1"};
 }
 
+std::vector<std::string> ImageDeleterCommand(const ColmapSettings& settings,
+                                             const std::string& input_path,
+                                             const std::string& output_path,
+                                             const std::string& names_path) {
+  return {settings.colmap, "image_deleter", "--input_path",       input_path,
+          "--output_path", output_path,     "--image_names_path", names_path};
+}
+
 std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
                                             const ColmapSettings& settings,
                                             const std::string& database_path,
@@ -168,6 +185,8 @@ std::vector<std::string> LoflatMatchCommand(const LoflatMatchSettings& matcher,
   if (matcher.resize > 0) argv.insert(argv.end(), {"--resize", std::to_string(matcher.resize)});
   if (!matcher.refine_matches) argv.push_back("--no_refine");
   if (!matcher.turn_search) argv.push_back("--no_turn_search");
+  if (!matcher.bidirectional) argv.push_back("--no_bidirectional");
+  argv.insert(argv.end(), {"--anchor_stride", std::to_string(matcher.anchor_stride)});
   // The matcher's own default (0) is all cores, COLMAP's is -1.
   if (settings.threads > 0) AddThreads(argv, "--threads", settings.threads);
   if (settings.release && settings.release->MinorKey() >= kOldestSupportedRelease.MinorKey()) {

@@ -38,9 +38,11 @@ struct ColmapOptionNames {
 // The names for `release` (nullopt: 3.8's). Releases after 3.13 get 3.13's.
 ColmapOptionNames OptionNamesFor(const std::optional<ColmapRelease>& release);
 
-// Which matches the mapper reconstructs from: SIFT (COLMAP's defaults, as a user runs it) or
-// dense detector-free matches, whose tracks are short and fragmented.
-enum class MatchKind { kSift, kDense };
+// Which matches the mapper reconstructs from: SIFT (COLMAP's defaults, as a user runs it), dense
+// detector-free matches of one order per pair, whose tracks are short and fragmented, or dense
+// matches of both orders kept at anchor cells (loflat_colmap_match --bidirectional
+// --anchor_stride), whose tracks span all the images that see an anchor.
+enum class MatchKind { kSift, kDense, kAnchoredDense };
 
 // `colmap feature_extractor` on the CPU (the Debian build aborts headless without use_gpu 0).
 std::vector<std::string> FeatureExtractorCommand(const ColmapSettings& settings,
@@ -56,10 +58,12 @@ std::vector<std::string> SiftMatcherCommand(const ColmapSettings& settings,
                                             const std::string& database_path,
                                             const std::string& pairs_spec);
 
-// Options added to `colmap mapper` for dense matches: keep two-view tracks (dense tracks are
-// short; dropping them discards ~40% of the points, section 8) and the longer bundle
-// adjustment schedule other dense-matcher front ends use (section 3.2).
-std::vector<std::string> DenseMapperOptions();
+// Options added to `colmap mapper` for dense matches. kDense: keep two-view tracks (dense tracks
+// are short; dropping them discards ~40% of the points, section 8) and the longer bundle
+// adjustment schedule other dense-matcher front ends use (section 3.2). None for kAnchoredDense,
+// whose tracks are as long as SIFT's: COLMAP's own options map them faster and as accurately
+// (docs/performance.md), and none for kSift.
+std::vector<std::string> DenseMapperOptions(MatchKind kind);
 
 // `colmap mapper` writing output_path/0, 1, ... (output_path must exist).
 std::vector<std::string> MapperCommand(const ColmapSettings& settings, MatchKind kind,
@@ -86,6 +90,13 @@ std::vector<std::string> BundleAdjusterCommand(const ColmapSettings& settings,
                                                const std::string& input_path,
                                                const std::string& output_path);
 
+// `colmap image_deleter`: the model of input_path without the images named in names_path (one
+// per line), into output_path (must exist).
+std::vector<std::string> ImageDeleterCommand(const ColmapSettings& settings,
+                                             const std::string& input_path,
+                                             const std::string& output_path,
+                                             const std::string& names_path);
+
 // The LoFLAT side's matcher options, passed through to loflat_colmap_match.
 struct LoflatMatchSettings {
   std::string tool = "loflat_colmap_match";
@@ -95,7 +106,12 @@ struct LoflatMatchSettings {
   int resize = 0;              // 0: the tool's default
   bool refine_matches = true;  // false: --no_refine (the fine stage's positions)
   bool turn_search = true;     // false: --no_turn_search (inference/turn_search.h)
+  bool bidirectional = true;   // false: --no_bidirectional (one order of each pair)
+  int anchor_stride = 2;       // --anchor_stride N
 };
+
+// The kind of matches `matcher` ("sift" or "loflat") gives the mapper with these settings.
+MatchKind MatchKindOf(const std::string& matcher, const LoflatMatchSettings& loflat);
 
 // loflat_colmap_match on the database; with a known COLMAP release, a new database gets its schema
 // (--colmap_version; the newest supported for a newer release).

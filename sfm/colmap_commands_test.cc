@@ -66,7 +66,7 @@ TEST(ColmapCommands, SiftMatchingFollowsThePairSpec) {
   EXPECT_THROW(SiftMatcherCommand(settings, "db", "file:"), std::invalid_argument);
 }
 
-TEST(ColmapCommands, DenseMapperKeepsTwoViewTracksAndSiftKeepsTheDefaults) {
+TEST(ColmapCommands, ShortDenseTracksKeepTwoViewTracksAndTheOthersKeepTheDefaults) {
   ColmapSettings settings;
   settings.threads = 2;
   const auto dense = MapperCommand(settings, MatchKind::kDense, "db", "img", "out");
@@ -82,7 +82,20 @@ TEST(ColmapCommands, DenseMapperKeepsTwoViewTracksAndSiftKeepsTheDefaults) {
   EXPECT_TRUE(Contains(dense, "--Mapper.tri_ignore_two_view_tracks", "0"));
   EXPECT_TRUE(Contains(dense, "--Mapper.ba_global_max_num_iterations", "100"));
   EXPECT_EQ(std::count(sift.begin(), sift.end(), "--Mapper.tri_ignore_two_view_tracks"), 0);
-  EXPECT_EQ(sift.size() + DenseMapperOptions().size(), dense.size());
+  EXPECT_EQ(sift.size() + DenseMapperOptions(MatchKind::kDense).size(), dense.size());
+  // Anchored tracks are long: COLMAP's own options, as for SIFT.
+  const auto anchored = MapperCommand(settings, MatchKind::kAnchoredDense, "db", "img", "out");
+  EXPECT_EQ(anchored, sift);
+  EXPECT_TRUE(DenseMapperOptions(MatchKind::kSift).empty());
+}
+
+TEST(ColmapCommands, MatchKindFollowsTheMatcherAndItsOrders) {
+  LoflatMatchSettings loflat;
+  EXPECT_EQ(MatchKindOf("sift", loflat), MatchKind::kSift);
+  EXPECT_EQ(MatchKindOf("loflat", loflat), MatchKind::kAnchoredDense);  // the default
+  loflat.bidirectional = false;
+  EXPECT_EQ(MatchKindOf("loflat", loflat), MatchKind::kDense);
+  EXPECT_EQ(MatchKindOf("sift", loflat), MatchKind::kSift);
 }
 
 TEST(ColmapCommands, PointTriangulatorKeepsOrClearsTracksWithTheDenseOptions) {
@@ -105,7 +118,15 @@ TEST(ColmapCommands, PointTriangulatorKeepsOrClearsTracksWithTheDenseOptions) {
       PointTriangulatorCommand(settings, MatchKind::kSift, "db", "img", "in", "out", true);
   EXPECT_TRUE(Contains(clear, "--clear_points", "1"));
   EXPECT_EQ(std::count(clear.begin(), clear.end(), "--Mapper.tri_ignore_two_view_tracks"), 0);
-  EXPECT_EQ(clear.size() + DenseMapperOptions().size(), keep.size());
+  EXPECT_EQ(clear.size() + DenseMapperOptions(MatchKind::kDense).size(), keep.size());
+}
+
+TEST(ColmapCommands, ImageDeleterTakesTheModelAndTheNames) {
+  ColmapSettings settings;
+  settings.colmap = "/opt/colmap";
+  EXPECT_EQ(ImageDeleterCommand(settings, "in", "out", "names.txt"),
+            (std::vector<std::string>{"/opt/colmap", "image_deleter", "--input_path", "in",
+                                      "--output_path", "out", "--image_names_path", "names.txt"}));
 }
 
 TEST(ColmapCommands, BundleAdjusterRefinesPosesFocalAndDistortionNotThePrincipalPoint) {
@@ -151,8 +172,9 @@ TEST(ColmapCommands, LoflatMatcherGetsOnlyTheGivenOptions) {
   matcher.tool = "/b/loflat_colmap_match";
   ColmapSettings settings;
   auto argv = LoflatMatchCommand(matcher, settings, "db", "img");
-  EXPECT_EQ(argv, (std::vector<std::string>{"/b/loflat_colmap_match", "db", "--image_path", "img",
-                                            "--camera_model", "SIMPLE_RADIAL"}));
+  EXPECT_EQ(argv,
+            (std::vector<std::string>{"/b/loflat_colmap_match", "db", "--image_path", "img",
+                                      "--camera_model", "SIMPLE_RADIAL", "--anchor_stride", "2"}));
   matcher.pairs = "sequential:3";
   matcher.weights = "w.safetensors";
   matcher.config = "loflat-s";
@@ -170,9 +192,13 @@ TEST(ColmapCommands, LoflatMatcherGetsOnlyTheGivenOptions) {
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_turn_search"), 0);
   matcher.refine_matches = false;
   matcher.turn_search = false;
+  matcher.bidirectional = false;
+  matcher.anchor_stride = 1;
   argv = LoflatMatchCommand(matcher, settings, "db", "img");
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_refine"), 1);
   EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_turn_search"), 1);
+  EXPECT_EQ(std::count(argv.begin(), argv.end(), "--no_bidirectional"), 1);
+  EXPECT_TRUE(Contains(argv, "--anchor_stride", "1"));
 }
 
 TEST(ColmapCommands, OptionNamesFollowTheRelease) {
@@ -267,8 +293,12 @@ TEST(ColmapCommands, EveryOptionIsKnownToTheColmapItIsFor) {
         SiftMatcherCommand(settings, "db", "sequential:3"),
         SiftMatcherCommand(settings, "db", "file:p.txt"),
         MapperCommand(settings, MatchKind::kDense, "db", "img", "out"),
+        MapperCommand(settings, MatchKind::kAnchoredDense, "db", "img", "out"),
         PointTriangulatorCommand(settings, MatchKind::kDense, "db", "img", "in", "out", true),
-        BundleAdjusterCommand(settings, "in", "out")};
+        PointTriangulatorCommand(settings, MatchKind::kAnchoredDense, "db", "img", "in", "out",
+                                 true),
+        BundleAdjusterCommand(settings, "in", "out"),
+        ImageDeleterCommand(settings, "in", "out", "names.txt")};
     for (std::vector<std::string> argv : commands) {
       argv.push_back("-h");
       const std::string log = (dir / "help.log").string();

@@ -102,7 +102,7 @@ bool TriangulateAndAdjust(const PipelineSettings& settings, const RefineSettings
                           const PipelineRun& run, const std::string& image_path,
                           const RefineFolders& folders, const MovedTracks& moved,
                           RefinementRun& result, std::ostream& progress) {
-  const MatchKind kind = run.matcher == "sift" ? MatchKind::kSift : MatchKind::kDense;
+  const MatchKind kind = MatchKindOf(run.matcher, settings.loflat);
   const std::vector<std::pair<std::string, std::vector<std::string>>> steps = {
       {"point_triangulator",
        PointTriangulatorCommand(settings.colmap, kind, run.database_path, image_path,

@@ -77,7 +77,7 @@ PipelineRun RunMatcherPipeline(const std::string& matcher, const PipelineSetting
   ReadDatabaseCounts(run);
 
   ClearSparseFolder(run.sparse_dir);
-  const MatchKind kind = matcher == "sift" ? MatchKind::kSift : MatchKind::kDense;
+  const MatchKind kind = MatchKindOf(matcher, settings.loflat);
   run.stages.push_back(
       RunStep(matcher, "mapper",
               MapperCommand(settings.colmap, kind, run.database_path, image_path, run.sparse_dir),

@@ -166,6 +166,9 @@ json MatcherJson(const MatcherReport& m) {
       {"mapper_exit_code", m.mapper_exit_code},
       {"warnings", m.warnings},
       {"doubted_cameras", m.doubted_cameras},
+      {"removed_cameras", m.removed_cameras},
+      {"with_doubted_model",
+       m.with_doubted_model.empty() ? json(nullptr) : json(m.with_doubted_model)},
       {"camera_support", SupportJson(m)},
   };
   json stages = json::array();
@@ -288,6 +291,8 @@ void ModelRows(MarkdownTable& table) {
   table.Row("cameras contradicted by their matches", [](const MatcherReport& m) {
     return m.camera_support.empty() ? std::string("n/a") : std::to_string(m.doubted_cameras.size());
   });
+  table.Row("cameras removed as contradicted",
+            [](const MatcherReport& m) { return std::to_string(m.removed_cameras.size()); });
   table.Row("3D points",
             [](const MatcherReport& m) { return std::to_string(m.statistics.points); });
   // Averages over no points or no images are not zeros.

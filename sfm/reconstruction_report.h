@@ -37,6 +37,10 @@ struct MatcherReport {
   // and the cameras they contradict; empty without a model or a readable database.
   std::vector<CameraSupport> camera_support;
   std::vector<std::string> doubted_cameras;
+  // The cameras removed from the mapper's model because its matches contradicted them
+  // (camera_removal.h), and where the model with them was kept; empty if none were removed.
+  std::vector<std::string> removed_cameras;
+  std::string with_doubted_model;
   // --refine: this entry is the refined model of `refined_from` (whose entry has the model
   // before refinement); `refinement` holds the track refinement figures and the stage times.
   bool refined = false;

@@ -10,6 +10,7 @@
 
 #include "common/progress.h"
 #include "common/subprocess.h"
+#include "sfm/camera_removal.h"
 #include "sfm/colmap_commands.h"
 #include "sfm/ground_truth_spec.h"
 #include "sfm/report_plots.h"
@@ -62,6 +63,42 @@ std::vector<SceneCamera> LoadRunGroundTruth(const ReconstructionRequest& request
   return gt;
 }
 
+// The loflat model without the cameras its matches contradict (camera_removal.h): replaces the
+// run's report entry by the cleaned model's, or says why nothing was removed.
+void RemoveDoubtedIntoReport(const ReconstructionRequest& request, const PipelineRun& run,
+                             const std::vector<SceneCamera>& gt, ReconstructionReport& report,
+                             std::ostream& progress) {
+  MatcherReport& m = report.matchers.back();
+  if (m.doubted_cameras.empty() || m.model_path.empty()) return;
+  const size_t registered = static_cast<size_t>(m.statistics.registered_images);
+  if (!ShouldRemoveDoubted(m.doubted_cameras.size(), registered)) {
+    m.warnings.push_back("no camera removed: " + std::to_string(m.doubted_cameras.size()) + " of " +
+                         std::to_string(registered) +
+                         " are contradicted, so the matches rather than the cameras are at fault");
+    return;
+  }
+  const CameraRemoval removal =
+      RemoveCameras(request.pipeline.colmap, m.model_path, m.doubted_cameras, run.workspace,
+                    run.log_path, progress, request.pipeline.heartbeat_s);
+  if (!removal.failed_step.empty()) {
+    m.warnings.push_back("removing the contradicted cameras failed at " + removal.failed_step +
+                         " (see " + run.log_path + "); they are still in the model");
+    return;
+  }
+  PipelineRun cleaned_run = run;
+  cleaned_run.stages.insert(cleaned_run.stages.end(), removal.stages.begin(), removal.stages.end());
+  MatcherReport cleaned = MakeMatcherReport(cleaned_run, gt.empty() ? nullptr : &gt);
+  cleaned.removed_cameras = removal.removed;
+  cleaned.with_doubted_model = removal.kept_dir;
+  std::string names;
+  for (const std::string& name : removal.removed) names += (names.empty() ? "" : ", ") + name;
+  cleaned.warnings.insert(cleaned.warnings.begin(),
+                          "removed " + std::to_string(removal.removed.size()) +
+                              " camera(s) contradicted by most of their verified matches: " +
+                              names + " (the model with them: " + removal.kept_dir + ")");
+  m = std::move(cleaned);
+}
+
 // --refine of the loflat run: adds the refined model's report, or a warning to the unrefined one.
 void RefineIntoReport(const ReconstructionRequest& request, const PipelineRun& run,
                       const std::vector<SceneCamera>& gt, ReconstructionReport& report,
@@ -95,6 +132,7 @@ void RunMatchers(const ReconstructionRequest& request, const std::vector<SceneCa
         RunMatcherPipeline(matcher, request.pipeline, request.image_path,
                            (fs::path(request.workspace) / matcher).string(), progress);
     report.matchers.push_back(MakeMatcherReport(run, gt.empty() ? nullptr : &gt));
+    if (matcher == "loflat") RemoveDoubtedIntoReport(request, run, gt, report, progress);
     progress << "[" << kProgram << "] " << MatcherSummary(report.matchers.back()) << "\n";
     if (request.refine && matcher == "loflat") RefineIntoReport(request, run, gt, report, progress);
   }

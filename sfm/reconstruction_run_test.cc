@@ -189,8 +189,8 @@ TEST_F(ReconstructionRunTest, SlurmCommandNamesTheWorkspaceAndTheLocalMatchOptio
   // threads (the jobs' --cpus set those).
   const std::vector<std::string> match(argv.begin() + expected.size(), argv.end());
   const std::vector<std::string> local_options = {
-      "--camera_model", "SIMPLE_RADIAL", "--single_camera", "--pairs", "retrieval:5",
-      "--resize",       "640",           "--no_refine"};
+      "--camera_model", "SIMPLE_RADIAL", "--single_camera", "--pairs",         "retrieval:5",
+      "--resize",       "640",           "--no_refine",     "--anchor_stride", "2"};
   EXPECT_EQ(match, local_options);
 }
 

@@ -150,7 +150,11 @@ loflat::LoflatSourceOptions ParseSourceOptions(const loflat::CommandLine& cl) {
   source.config = cl.Get("config");
   source.resize_longer_side = cl.GetInt("resize", 840, 32, 8192);
   source.threshold = cl.Has("threshold") ? cl.GetDouble("threshold", 0.2, 0.0, 1.0) : -1.0;
-  source.bidirectional = cl.Has("bidirectional");
+  if (cl.Has("bidirectional") && cl.Has("no_bidirectional")) {
+    throw loflat::UsageError("--bidirectional and --no_bidirectional contradict each other");
+  }
+  source.bidirectional = !cl.Has("no_bidirectional");
+  source.anchor_stride = cl.GetInt("anchor_stride", 2, 1, 16);
   source.refine_matches = !cl.Has("no_refine");
   source.turn_search = !cl.Has("no_turn_search");
   source.cache_bytes = int64_t{cl.GetInt("cache_mb", 3072, 64, 1 << 20)} << 20;
@@ -260,7 +264,16 @@ int main(int argc, char** argv) {
           {"single_camera", "", "one camera for all new images"},
           {"single_camera_per_folder", "", "one camera per folder of new images"},
           {"cell", "PX", "keypoint merging cell in image pixels (default: 2 matching pixels)"},
-          {"bidirectional", "", "match both orders of each pair and take the union"},
+          {"bidirectional", "",
+           "match both orders of each pair and take the union, so that tracks span every image "
+           "that sees a point (the default)"},
+          {"no_bidirectional", "",
+           "match each pair in one order only: half the matching time, short tracks (map with "
+           "--Mapper.tri_ignore_two_view_tracks 0)"},
+          {"anchor_stride", "N",
+           "keep the matches found at every N-th coarse cell (x and y) of the image they were "
+           "found from: N^2 fewer 3D points, each seen by as many images (default 2; 1 keeps "
+           "all)"},
           {"no_refine", "", "keep the fine stage's positions (no photometric refinement)"},
           {"no_turn_search", "",
            "never match a pair again with its second image turned (by default a pair with few "

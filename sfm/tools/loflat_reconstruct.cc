@@ -79,6 +79,8 @@ LoflatMatchSettings ParseLoflatSettings(const CommandLine& cl) {
   loflat.resize = cl.GetInt("resize", 0, 32, 8192);
   loflat.refine_matches = !cl.Has("no_match_refinement");
   loflat.turn_search = !cl.Has("no_turn_search");
+  loflat.bidirectional = !cl.Has("no_bidirectional");
+  loflat.anchor_stride = cl.GetInt("anchor_stride", 2, 1, 16);
   return loflat;
 }
 
@@ -178,6 +180,14 @@ int main(int argc, char** argv) {
           OptionSpec{"no_turn_search", "",
                      "LoFLAT: never retry poorly matching pairs with one image turned by 90, 180 "
                      "and 270 degrees (loflat_colmap_match --no_turn_search)"},
+          OptionSpec{"no_bidirectional", "",
+                     "LoFLAT: match each pair in one order only, with the mapper options for its "
+                     "short tracks (by default both orders: each image's anchor cells become "
+                     "tracks seen by every image that matches them)"},
+          OptionSpec{"anchor_stride", "N",
+                     "LoFLAT: keep the matches found at every N-th coarse cell of the image they "
+                     "were found from (default 2; 1 keeps all; loflat_colmap_match "
+                     "--anchor_stride)"},
           OptionSpec{"refine", "",
                      "after the loflat mapper: photometric track refinement of the largest "
                      "model, point_triangulator and bundle_adjuster (refined model in "

@@ -53,7 +53,7 @@ TEST(KeepAnchoredOnLattice, CountsCellsInTheTurnedModelFrame) {
   ExpectLattice(t, 2);
 }
 
-TEST(KeepAnchoredOnLattice, StrideOneKeepsEverything) {
+TEST(KeepAnchoredOnLattice, StrideOneKeepsEverythingAndEndsRoundToTheNearestCorner) {
   const ImageTransform t{{640, 480}, {640, 480}};
   std::vector<Cell> cells;
   const std::vector<PointMatch> all = CornerMatches(t, &cells);
